@@ -1,6 +1,6 @@
 """Camera-model warp of the right image into the left view (REMP's Eq. 8).
 
-Conventions (the project's, see DESIGN.md): OpenCV camera frame (x right, y down,
+Conventions (the project's, see docs/architecture.md): OpenCV camera frame (x right, y down,
 z forward), metres and pixels; pixel ``(u, v)`` has its centre at the continuous
 coordinate ``(u + 0.5, v + 0.5)`` and ``K`` maps rays to continuous coordinates;
 ``X1 = R @ X0 + T`` (camera 0 = left = reference); left disparity is positive,

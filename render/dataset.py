@@ -1,4 +1,5 @@
-"""Dataset folders: ``dataset.json``, ``manifest.jsonl`` and ``samples/NNNNNN/`` (DESIGN.md).
+"""Dataset folders: ``dataset.json``, ``manifest.jsonl`` and ``samples/NNNNNN/``
+(docs/architecture.md, "Dataset folder").
 
 A sample's manifest line is appended only after its folder is complete (the folder
 itself is created atomically), so a job interrupted at any point resumes by skipping

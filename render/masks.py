@@ -8,7 +8,7 @@ import numpy as np
 
 
 class Mask(IntFlag):
-    """Bit meanings (DESIGN.md); a pixel may carry several."""
+    """Bit meanings (docs/architecture.md, "Masks"); a pixel may carry several."""
 
     VALID = 1 << 0
     OCCLUDED = 1 << 1

@@ -1,6 +1,6 @@
 """Triangle tessellations of the canonical primitives, for renderers without analytic shapes.
 
-Object space and UVs follow Mitsuba's definitions exactly (DESIGN.md, ``scenes/spec.py``):
+Object space and UVs are exactly Mitsuba's (docs/architecture.md, ``scenes/spec.py``):
 
     rectangle  [-1, 1]^2 in z = 0, normal +z         uv = ((x + 1) / 2, (y + 1) / 2)
     cube       [-1, 1]^3, Mitsuba's 24-vertex table  uv = each face's unit square

@@ -1,6 +1,6 @@
 """Stereo rig and calibration: K0, K1, R, T, ``calib.json`` and Middlebury ``calib.txt``.
 
-Conventions (DESIGN.md): metres, pixels, OpenCV camera axes (x right, y down, z forward).
+Conventions (docs/architecture.md): metres, pixels, OpenCV camera axes (x right, y down, z forward).
 Pixel (u, v) has its centre at continuous coordinates (u + 0.5, v + 0.5), and ``K`` maps
 camera rays to those continuous coordinates. ``X1 = R @ X0 + T`` maps a point from the
 left (reference) camera frame into the right camera frame; for our rectified rigs

@@ -1,4 +1,4 @@
-"""Exact ground truth by ray casting through pixel centres of both views (DESIGN.md).
+"""Exact ground truth by ray casting through pixel centres of both views (docs/architecture.md).
 
 Per view: camera-z depth, disparity ``d = fx * B / Z - doffs``, unit normals in the
 camera frame (OpenCV axes, facing the camera), instance ids (object index + 1, 0 = sky),
