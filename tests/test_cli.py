@@ -61,11 +61,23 @@ def test_render_issue_example_writes_the_sample_layout(tmp_path):
 
 
 def test_doctor_reports_llvm_variant_bpy_and_torch():
+    """Each line states what works, with the installed versions (a broken install, e.g.
+    "torch: not installed" or "bpy ...: import failed", fails this test)."""
+    import importlib.metadata as md
+
+    import torch
+
     res = cli("doctor")
     assert res.returncode == 0, res.stderr
-    text = res.stdout
-    assert "mitsuba variant in use:" in text and "libLLVM" in text
-    assert "bpy" in text and "torch" in text
+    lines = res.stdout.splitlines()
+    assert any(ln.startswith("libLLVM ") and ln.endswith("[usable]") for ln in lines)
+    variant = next(ln for ln in lines if ln.startswith("mitsuba variant in use: "))
+    assert variant.split()[4] in ("llvm_ad_rgb", "cuda_ad_rgb"), variant  # never scalar here
+    bpy = next(ln for ln in lines if ln.startswith("bpy "))
+    assert bpy.startswith(f"bpy {md.version('bpy')}: Blender 5.0"), bpy
+    device = "cuda" if torch.cuda.is_available() else "cpu"
+    torch_line = next(ln for ln in lines if ln.startswith("torch "))
+    assert torch_line.startswith(f"torch {torch.__version__}: device {device}"), torch_line
 
 
 def write_scene(tmp_path, mutate) -> str:

@@ -3,30 +3,58 @@
 from __future__ import annotations
 
 import json
+import re
+import shlex
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
-from conftest import real_data
+from conftest import REAL_DATA, REPO, real_data
 from PIL import Image
 
 from render.io import read_pfm
 from render.rig import read_calib_txt
 
+BUILTIN = "Middlebury 2014 Motorcycle (real, built in)"
 
-def cli(*args) -> subprocess.CompletedProcess:
+
+def cli(*args, cwd: Path | None = None) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "train.cli", *map(str, args)],
-                          capture_output=True, text=True, timeout=1500)
+                          capture_output=True, text=True, timeout=1500, cwd=cwd)
+
+
+def readme_main_command() -> list[str]:
+    """The ``mocha-synth demo ...`` part of the README's main command (the part after
+    ``bash .ci/install &&``, which CI runs verbatim in a fresh clone)."""
+    text = (REPO / "README.md").read_text()
+    line = next(ln for ln in text.splitlines() if "mocha-synth demo" in ln
+                and ln.startswith("bash .ci/install && "))
+    return shlex.split(line.removeprefix("bash .ci/install && "))
 
 
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("demo") / "demo"
-    res = cli("demo", "--out", out, "--quick")
+    """The README's main command with ``--quick``, run through the installed console
+    script from a fresh empty working directory, so its relative ``--out`` is
+    resolved there (and once); the shared real folders are added with ``--real`` when
+    present (the built-in pair is always evaluated)."""
+    cwd = tmp_path_factory.mktemp("fresh")
+    command = readme_main_command()
+    assert command[:2] == ["mocha-synth", "demo"] and "--out" in command
+    out = Path(command[command.index("--out") + 1])
+    assert not out.is_absolute()
+    extra = ["--real", f"{REAL_DATA / 'MiddEval3'}:middlebury"] if REAL_DATA.is_dir() else []
+    exe = shutil.which("mocha-synth")
+    assert exe is not None, "the mocha-synth console script is not installed"
+    res = subprocess.run([exe, *command[1:], "--quick", *extra], cwd=cwd, capture_output=True,
+                         text=True, timeout=1500)
     assert res.returncode == 0, res.stderr[-3000:]
-    return out
+    assert not (cwd / out / out).exists()  # the relative path was not resolved twice
+    return cwd / out
 
 
 def test_demo_quick_writes_a_report_with_tables(demo):
@@ -34,17 +62,37 @@ def test_demo_quick_writes_a_report_with_tables(demo):
     assert "![loss](pictures/loss.png)" in report and (demo / "pictures" / "loss.png").exists()
     rows = [ln for ln in report.splitlines() if ln.startswith("| MoCha-V2 |")]
     sgbm = [ln for ln in report.splitlines() if ln.startswith("| SGBM |")]
-    assert len(rows) >= 3 and len(sgbm) >= 3  # held-out, stress suites (and real data)
+    assert len(rows) >= 4 and len(sgbm) >= 4  # held-out, two stress suites, real pair
     metrics = json.loads((demo / "metrics.json").read_text())
     held_out = metrics["held-out synthetic (flying)"]["MoCha-V2"]["regions"]["all"]
     assert held_out["n"] > 0 and np.isfinite(held_out["epe"])
     thin = metrics["stress: thin"]["SGBM"]["regions"]["thin"]
     assert thin["n"] > 0  # the per-class tables are filled from the masks
-    if real_data("MiddEval3").exists():
-        assert "Middlebury MiddEval3 Q (real)" in metrics
+    assert "search [0, ndisp)" in report  # the baseline's parameters are stated
+
+
+def test_demo_report_has_numbers_for_the_builtin_real_pair(demo):
+    """The real-data section exists on every machine: the Motorcycle pair of scikit-image
+    (741x500, about 93 % of its pixels with ground truth)."""
+    report = (demo / "report.md").read_text()
+    section = report.split(f"## {BUILTIN}")[1].split("\n## ")[0]
+    row = next(ln for ln in section.splitlines() if ln.startswith("| SGBM | all |"))
+    pixels, epe = (float(x) for x in re.split(r"\s*\|\s*", row)[3:5])
+    assert 0.9 * 741 * 500 < pixels < 741 * 500 and np.isfinite(epe)
+    sgbm = json.loads((demo / "metrics.json").read_text())[BUILTIN]["SGBM"]
+    assert 0.02 < sgbm["benchmark"]["value"] < 0.5  # SGBM on Motorcycle: decent, not perfect
+    assert "Not evaluated" not in report
+
+
+def test_demo_evaluates_real_folders_given_with_real(demo):
+    real_data("MiddEval3")
+    metrics = json.loads((demo / "metrics.json").read_text())
+    name = next(k for k in metrics if k.startswith("Middlebury MiddEval3 (real"))
+    assert metrics[name]["SGBM"]["samples"] == 3
 
 
 def test_evaluate_sgbm_on_real_middlebury(tmp_path):
+    """The headline number of the Middlebury rule comes out in the expected range."""
     root = real_data("MiddEval3")
     res = cli("evaluate", "--method", "sgbm", "--data", root, "--format", "middlebury",
               "--out", tmp_path / "ev")
@@ -55,8 +103,95 @@ def test_evaluate_sgbm_on_real_middlebury(tmp_path):
     assert "| sgbm | nocc |" in (tmp_path / "ev" / "metrics.md").read_text()
 
 
+def direct_sgbm(left: np.ndarray, right: np.ndarray, ndisp: int) -> np.ndarray:
+    """OpenCV SGBM called directly with the documented baseline parameters."""
+    num = int(np.ceil(ndisp / 16) * 16)
+    matcher = cv2.StereoSGBM_create(minDisparity=0, numDisparities=num, blockSize=5, P1=600,
+                                    P2=2400, uniquenessRatio=10, speckleWindowSize=100,
+                                    speckleRange=2, disp12MaxDiff=1,
+                                    mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+    return np.maximum(matcher.compute(left, right).astype(np.float32) / 16.0, 0.0)
+
+
+def bad2(pred: np.ndarray, gt: np.ndarray, region: np.ndarray) -> tuple[int, int]:
+    return int((np.abs(pred - gt)[region] > 2.0).sum()), int(region.sum())
+
+
+def test_evaluate_sgbm_agrees_with_direct_opencv_on_middlebury_q(tmp_path):
+    """Each scene searched over its own calib.txt ndisp on the colour images: the pooled
+    bad-2.0 (nocc) of ``evaluate`` equals the one of a direct OpenCV call."""
+    root = real_data("MiddEval3")
+    res = cli("evaluate", "--method", "sgbm", "--data", root, "--format", "middlebury",
+              "--out", tmp_path / "ev")
+    assert res.returncode == 0, res.stderr
+    bad = total = 0
+    for scene in sorted((root / "trainingQ").iterdir()):
+        left = np.asarray(Image.open(scene / "im0.png").convert("RGB"))
+        right = np.asarray(Image.open(scene / "im1.png").convert("RGB"))
+        _, extras = read_calib_txt(scene / "calib.txt")
+        gt = read_pfm(scene / "disp0GT.pfm")
+        nocc = np.isfinite(gt) & (np.asarray(Image.open(scene / "mask0nocc.png")) == 255)
+        b, n = bad2(direct_sgbm(left, right, int(extras["ndisp"])), np.nan_to_num(gt), nocc)
+        bad, total = bad + b, total + n
+    m = json.loads((tmp_path / "ev" / "metrics.json").read_text())["sgbm"]
+    assert m["regions"]["nocc"]["n"] == total
+    assert m["benchmark"]["value"] == pytest.approx(bad / total, abs=1e-9)
+
+
+def test_evaluate_sgbm_on_the_builtin_pair_agrees_with_direct_opencv(tmp_path):
+    from skimage.data import stereo_motorcycle
+
+    res = cli("evaluate", "--method", "sgbm", "--format", "builtin", "--out", tmp_path / "ev")
+    assert res.returncode == 0, res.stderr
+    left, right, gt = stereo_motorcycle()
+    valid = np.isfinite(gt)
+    b, n = bad2(direct_sgbm(left, right, int(np.ceil(gt[valid].max())) + 1),
+                np.nan_to_num(gt, posinf=0), valid)
+    m = json.loads((tmp_path / "ev" / "metrics.json").read_text())["sgbm"]
+    assert m["samples"] == 1 and m["regions"]["all"]["n"] == n
+    assert m["benchmark"]["value"] == pytest.approx(b / n, abs=1e-9)
+
+
+def test_builtin_pair_follows_the_disparity_convention():
+    """A photometric warp through the ground truth with x1 = x0 - d matches the right
+    image far better than with the opposite sign (the loader keeps the convention)."""
+    from train.datasets import BuiltinMotorcycle
+
+    s = BuiltinMotorcycle()[0]
+    left, right = s["left"].mean(0).numpy(), s["right"].mean(0).numpy()
+    v, u = np.nonzero(s["valid"][0].numpy())
+    d = s["disparity"][0].numpy()[v, u]
+    residual = {}
+    for sign in (-1, 1):
+        x = u + 0.5 + sign * d - 0.5
+        ok = (x >= 0) & (x < left.shape[1] - 1)
+        x0 = np.floor(x[ok]).astype(int)
+        a = x[ok] - x0
+        warped = (1 - a) * right[v[ok], x0] + a * right[v[ok], x0 + 1]
+        residual[sign] = np.median(np.abs(left[v[ok], u[ok]] - warped))
+    assert residual[-1] < 5 and residual[1] > 3 * residual[-1]
+    k0, k1 = s["calib"]["K0"].numpy(), s["calib"]["K1"].numpy()
+    assert k1[0, 2] - k0[0, 2] == pytest.approx(31.086, abs=1e-4)  # doffs
+    assert k0[0, 2] == pytest.approx(311.693, abs=1e-4)  # 0-based 311.193 + 0.5
+
+
+def builtin_scene(folder: Path) -> Path:
+    """The built-in pair as im0.png, im1.png and a Middlebury calib.txt in ``folder``."""
+    from skimage.data import stereo_motorcycle
+
+    left, right, _ = stereo_motorcycle()
+    folder.mkdir(parents=True)
+    Image.fromarray(left).save(folder / "im0.png")
+    Image.fromarray(right).save(folder / "im1.png")
+    (folder / "calib.txt").write_text(
+        "cam0=[994.978 0 311.193; 0 994.978 254.877; 0 0 1]\n"
+        "cam1=[994.978 0 342.279; 0 994.978 254.877; 0 0 1]\n"
+        "doffs=31.086\nbaseline=193.001\nwidth=741\nheight=500\nndisp=61\n")
+    return folder
+
+
 def test_predict_writes_disparity_and_depth(demo, tmp_path):
-    scene = real_data("MiddEval3", "trainingQ", "Teddy")
+    scene = builtin_scene(tmp_path / "motorcycle")
     ckpt = demo / "run" / "checkpoints" / "last.pt"
     res = cli("predict", "--checkpoint", ckpt, scene / "im0.png", scene / "im1.png",
               "--calib", scene / "calib.txt", "--out", tmp_path / "p")

@@ -32,6 +32,7 @@ Randomness comes only from the ``numpy.random.Generator`` passed in.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -173,6 +174,8 @@ def resize(sample: dict, sx: float, sy: float, sparse: bool = False) -> dict:
             masks = masks[:, _nearest_index(h, nh)][:, :, _nearest_index(w, nw)]
     out = {**sample, "left": images[0], "right": images[1], "disparity": disp * sx,
            "valid": valid, "calib": scale_calib(sample["calib"], sx, sy)}
+    if "ndisp" in sample:
+        out["ndisp"] = math.ceil(sample["ndisp"] * sx)
     if masks is not None:
         out["masks"] = ((masks & ~int(Mask.VALID))
                         | torch.where(valid, int(Mask.VALID), 0)).to(masks.dtype)

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 from scenes.errors import SpecError
+from train.formats import FORMATS
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
@@ -109,7 +110,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
 def _cmd_export(args: argparse.Namespace) -> int:
     from render.export import export_dataset
 
-    count = export_dataset(args.dataset, args.layout, args.out)
+    count = export_dataset(args.dataset, args.layout, args.out, args.test_fraction)
     print(f"wrote {args.out}: {count} samples in the {args.layout} layout")
     return 0
 
@@ -154,8 +155,19 @@ def _cmd_predict(args: argparse.Namespace) -> int:
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     from train.demo import run_demo
+    from train.evaluate import parse_real
 
-    run_demo(args.out, quick=args.quick)
+    run_demo(args.out, quick=args.quick, real=[parse_real(text) for text in args.real])
+    return 0
+
+
+def _cmd_stats(args: argparse.Namespace) -> int:
+    from train.stats import markdown_table, resolve_datasets, run_stats
+
+    result = run_stats(resolve_datasets(args.dataset, args.datasets or []), args.out,
+                       args.limit, builtin=not args.no_builtin)
+    print(markdown_table(result), end="")
+    print(f"wrote {args.out / 'stats.json'} and {args.out / 'stats.png'}")
     return 0
 
 
@@ -232,6 +244,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("dataset", type=Path)
     p.add_argument("--layout", required=True, choices=("sceneflow", "middlebury", "kitti"))
     p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--test-fraction", type=float, default=0.1,
+                   help="sceneflow: share of samples (the last by index) in the TEST split, "
+                   "in [0, 1); at least one when there are >= 2 samples (default 0.1)")
     p.set_defaults(func=_cmd_export)
 
     p = sub.add_parser("train", help="train MoCha-V2 (resumes from OUT/checkpoints/last.pt; "
@@ -248,13 +263,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("evaluate", help="metrics of a checkpoint (or SGBM) on a data set")
     p.add_argument("--checkpoint", type=Path, help="training checkpoint (.pt)")
     p.add_argument("--method", choices=("model", "sgbm"), default="model")
-    p.add_argument("--data", type=Path, required=True)
-    p.add_argument("--format", required=True,
-                   choices=("ours", "sceneflow", "kitti", "middlebury", "eth3d"))
+    p.add_argument("--data", type=Path, help="data folder (not with --format builtin)")
+    p.add_argument("--format", required=True, choices=FORMATS,
+                   help="layout of --data; builtin: the real Middlebury pair in scikit-image")
     p.add_argument("--out", type=Path, default=Path("evaluation"),
                    help="folder for metrics.json and metrics.md")
     p.add_argument("--iters", type=_positive_int, help="update iterations (default: config)")
-    p.add_argument("--max-disp", type=_positive_int, default=192, help="SGBM search range")
+    p.add_argument("--max-disp", type=_positive_int, default=192,
+                   help="SGBM search range for samples whose format states no ndisp")
     p.add_argument("--limit", type=_positive_int, help="evaluate the first N samples only")
     p.set_defaults(func=_cmd_evaluate)
 
@@ -269,20 +285,77 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="generate, train, evaluate and report on a CPU")
     p.add_argument("--out", type=Path, default=Path("out/demo"))
+    p.add_argument("--real", action="append", default=[], metavar="DIR[:FORMAT]",
+                   help="also evaluate on a real benchmark folder (MiddEval3, KITTI 2012/2015, "
+                   "ETH3D two-view; FORMAT guessed when omitted; repeatable)")
     p.add_argument("--quick", action="store_true", help="tiny sizes (CI): same path, minutes")
     p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("stats", help="image statistics of a corpus against real references")
+    p.add_argument("dataset", type=Path, help="the corpus (format ours unless --format follows)")
+    p.add_argument("--reference", dest="datasets", action="append", metavar="DIR[:FORMAT]",
+                   type=lambda text: ("reference", text),
+                   help="a reference data set (repeatable; the built-in pair is always one)")
+    p.add_argument("--format", dest="datasets", action="append", metavar="FORMAT",
+                   type=lambda text: ("format", text), help="layout of the --reference "
+                   "before it (of DATASET when first): middlebury, kitti, eth3d, ours, ...")
+    p.add_argument("--out", type=Path, default=Path("stats"),
+                   help="folder for stats.json and stats.png")
+    p.add_argument("--limit", type=_positive_int, help="pairs per data set")
+    p.add_argument("--no-builtin", action="store_true",
+                   help="leave out the built-in Middlebury Motorcycle reference")
+    p.set_defaults(func=_cmd_stats)
 
     p = sub.add_parser("doctor", help="report libLLVM, Mitsuba variants, bpy and torch")
     p.set_defaults(func=_cmd_doctor)
     return parser
 
 
+def _absolute_paths(args: argparse.Namespace) -> None:
+    """Resolve every path argument once, against the working directory, so nothing
+    downstream (e.g. a config the demo writes) resolves a relative path a second time."""
+    for name, value in vars(args).items():
+        if isinstance(value, Path):
+            setattr(args, name, value.absolute())
+        elif isinstance(value, list) and value and all(isinstance(v, Path) for v in value):
+            setattr(args, name, [v.absolute() for v in value])
+
+
+#: ``--out`` of the commands whose APIs do not check it themselves (render, generate,
+#: stress and export do): a file to write, or a folder that may exist and is written into.
+OUT_CHECKS = {"preview": "file", "train": "folder", "evaluate": "folder", "predict": "folder",
+              "demo": "folder"}
+
+
+def check_out(args: argparse.Namespace) -> None:
+    """Fail before any work when ``args.out`` cannot be written (:mod:`render.paths`)."""
+    from render.paths import check_output_file, check_output_folder
+
+    kind = OUT_CHECKS.get(args.command)
+    if kind == "file":
+        check_output_file(args.out)
+    elif kind == "folder":
+        check_output_folder(args.out, resumable=True)
+
+
+def os_error_line(exc: OSError) -> str:
+    """``<path>: <reason>`` of a failed file operation (permission, disk full, ...)."""
+    reason = exc.strerror or str(exc).splitlines()[0] or type(exc).__name__
+    paths = [str(p) for p in (exc.filename, exc.filename2) if p is not None]
+    return ": ".join([" -> ".join(paths), reason] if paths else [reason])
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    _absolute_paths(args)
     try:
+        check_out(args)
         return args.func(args)
     except SpecError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: {os_error_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)

@@ -16,12 +16,13 @@ from pydantic import Field, ValidationError, field_validator
 from mocha import MoChaConfig
 from scenes.errors import SpecError
 from scenes.spec import Strict, format_validation_error, read_structured
+from train.formats import FORMATS
 
 
 class DataSource(Strict):
     """One training source: its layout, folder (relative to the config file) and weight."""
 
-    format: Literal["ours", "sceneflow", "kitti", "middlebury", "eth3d"]
+    format: Literal[FORMATS]
     path: str
     weight: float = Field(default=1.0, gt=0)
 

@@ -3,9 +3,10 @@
 1. Generates a small corpus over the three families and a held-out synthetic split
    (another seed), plus the ``thin`` and ``reflective`` stress suites.
 2. Trains a small MoCha-V2 (mobilenetv2_100 backbone; ``--quick``: a tiny test backbone).
-3. Evaluates it and OpenCV SGBM by the same code on the held-out split, the stress
-   suites and the real Middlebury / KITTI samples in ``../shared/data/real`` (when
-   that folder exists; the report says when it does not).
+3. Evaluates it and OpenCV SGBM (each sample's own disparity range, colour input) by
+   the same code on the held-out split, the stress suites, the real Middlebury 2014
+   Motorcycle pair that scikit-image ships (always there) and every real benchmark
+   folder given with ``--real DIR[:FORMAT]``.
 4. Writes ``report.md`` with the loss curve, metric tables and example disparities.
 
 Everything lands in ``OUT``; re-running resumes (corpora and training are resumable).
@@ -36,7 +37,9 @@ from train.evaluate import (
 from train.loop import train
 
 REPO = Path(__file__).resolve().parents[1]
-REAL = REPO.parent / "shared" / "data" / "real"
+#: Names of the real-data sections by format (``--real`` folders add their path).
+REAL_NAMES = {"middlebury": "Middlebury MiddEval3", "kitti": "KITTI", "eth3d": "ETH3D",
+              "sceneflow": "SceneFlow", "ours": "mocha-synth corpus"}
 
 
 @dataclass(frozen=True)
@@ -121,21 +124,25 @@ def _example(method_model, method_sgbm, dataset, png: Path) -> None:
     write_png_rgb(png, np.concatenate(row, axis=1))
 
 
-def run_demo(out: Path, quick: bool = False, log=print) -> Path:
-    """Run the demo into ``out``; returns the path of ``report.md``."""
-    out = Path(out)
+def run_demo(out: Path, quick: bool = False, real: list[tuple[Path, str]] = (),
+             log=print) -> Path:
+    """Run the demo into ``out``; returns the path of ``report.md``.
+
+    ``real``: extra (folder, format) real benchmarks to evaluate on, beside the built-in
+    Motorcycle pair. Relative paths are taken against the working directory, once.
+    """
+    out = Path(out).absolute()
     plan = QUICK if quick else FULL
     paths = _corpora(out, plan, log)
     ckpt = _train(out, plan, paths, log)
     model = ModelMethod(load_model(ckpt))
-    sgbm = SGBMMethod(max_disp=plan.model["max_disp"])
+    sgbm = SGBMMethod()
     sets = [("held-out synthetic (flying)", "ours", paths["val"]),
             ("stress: thin", "ours", paths["thin"]),
-            ("stress: reflective", "ours", paths["reflective"])]
-    missing = []
-    for name, fmt, folder in (("Middlebury MiddEval3 Q (real)", "middlebury", REAL / "MiddEval3"),
-                              ("KITTI 2015 (real)", "kitti", REAL / "KITTI" / "2015")):
-        (sets if folder.is_dir() else missing).append((name, fmt, folder))
+            ("stress: reflective", "ours", paths["reflective"]),
+            ("Middlebury 2014 Motorcycle (real, built in)", "builtin", None)]
+    sets += [(f"{REAL_NAMES.get(fmt, fmt)} (real, {Path(folder).absolute()})", fmt,
+              Path(folder).absolute()) for folder, fmt in real]
     pictures = out / "pictures"
     pictures.mkdir(parents=True, exist_ok=True)
     _loss_plot(out / "run", pictures / "loss.png")
@@ -144,6 +151,7 @@ def run_demo(out: Path, quick: bool = False, log=print) -> Path:
              f"{sum(plan.train_counts.values())} training pairs "
              f"({', '.join(f'{n} {f}' for f, n in plan.train_counts.items())}), "
              f"{plan.steps} steps, model `{plan.model['backbone']}`.", "",
+             f"Classical baseline (SGBM): {sgbm.describe()}.", "",
              "## Training", "", "![loss](pictures/loss.png)", ""]
     results = {}
     for k, (name, fmt, folder) in enumerate(sets):
@@ -156,8 +164,6 @@ def run_demo(out: Path, quick: bool = False, log=print) -> Path:
         lines += [f"## {name}", "", f"{res['MoCha-V2']['samples']} samples; benchmark rule: "
                   f"`{b['metric']}` on `{b['region']}`.", "", markdown_table(res),
                   f"Ground truth | MoCha-V2 | SGBM: ![example]({picture})", ""]
-    for name, _, folder in missing:
-        lines += [f"## {name}", "", f"Not evaluated: `{folder}` does not exist here.", ""]
     (out / "metrics.json").write_text(json.dumps(results, indent=2) + "\n")
     report = out / "report.md"
     report.write_text("\n".join(lines))

@@ -4,7 +4,8 @@ classical baseline, through the same code) on a data set, and on one image pair.
 Metrics come from :mod:`train.metrics` over every region the data set supports. Each
 benchmark also gets its own headline number (:data:`BENCHMARK_RULE`): KITTI D1-all,
 Middlebury bad 2.0 on non-occluded pixels, ETH3D bad 1.0 on non-occluded pixels,
-SceneFlow EPE, ours EPE (and every mask class).
+SceneFlow EPE, ours EPE (and every mask class), the built-in Motorcycle pair (format
+``builtin``, no occlusion mask ships) bad 2.0 on all valid pixels.
 """
 
 from __future__ import annotations
@@ -22,14 +23,14 @@ from render.io import write_pfm, write_png_rgb
 from render.rig import StereoRig, read_calib_txt
 from scenes.errors import SpecError
 from train import checkpoint
-from train.datasets import KITTI, LOADERS, MiddEval3
+from train.datasets import KITTI, LOADERS, BuiltinMotorcycle, MiddEval3
 from train.datasets.sample import read_rgb
 from train.metrics import MetricAccumulator
 
 #: format -> (region, metric) of the benchmark's own ranking rule.
 BENCHMARK_RULE = {"kitti": ("all", "d1"), "middlebury": ("nocc", "bad_2"),
                   "eth3d": ("nocc", "bad_1"), "sceneflow": ("all", "epe"),
-                  "ours": ("all", "epe")}
+                  "ours": ("all", "epe"), "builtin": ("all", "bad_2")}
 
 
 def load_model(path: Path, device: torch.device | str = "cpu") -> MoChaV2:
@@ -59,29 +60,89 @@ class ModelMethod:
 
 
 class SGBMMethod:
-    """OpenCV semi-global block matching (MODE_SGBM_3WAY), invalid output -> 0."""
+    """OpenCV semi-global block matching on the colour images; invalid output -> 0.
+
+    Each sample is searched over its own range ``[0, ndisp)`` where the source states one
+    (``sample["ndisp"]``: Middlebury / ETH3D ``calib.txt``, our samples' ``calib.txt``
+    bound, the built-in pair's ground-truth bound), else over ``[0, max_disp)`` (KITTI,
+    SceneFlow: 192, the usual KITTI range), rounded up to a multiple of 16 as OpenCV
+    requires. The parameters are fixed and stated by :meth:`describe`.
+    """
 
     def __init__(self, max_disp: int = 192, block: int = 5):
-        self.matcher = cv2.StereoSGBM_create(
-            minDisparity=0, numDisparities=int(np.ceil(max_disp / 16) * 16), blockSize=block,
-            P1=8 * 3 * block**2, P2=32 * 3 * block**2, uniquenessRatio=10,
-            speckleWindowSize=100, speckleRange=2, disp12MaxDiff=1,
-            mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+        self.max_disp, self.block = max_disp, block
+        self._matchers: dict[int, cv2.StereoSGBM] = {}
+
+    def search_range(self, sample: dict) -> int:
+        """Number of disparities searched for ``sample`` (a multiple of 16)."""
+        return int(np.ceil(sample.get("ndisp", self.max_disp) / 16) * 16)
+
+    def describe(self) -> str:
+        b = self.block
+        return (f"OpenCV {cv2.__version__} StereoSGBM, MODE_SGBM_3WAY on the RGB images, "
+                f"block {b}, P1 = {8 * 3 * b * b}, P2 = {32 * 3 * b * b}, uniqueness 10, "
+                f"speckle window 100 / range 2, disp12MaxDiff 1; search [0, ndisp) with the "
+                f"sample's own ndisp where its format states one, else [0, {self.max_disp})")
+
+    def _matcher(self, num: int) -> cv2.StereoSGBM:
+        if num not in self._matchers:
+            b = self.block
+            self._matchers[num] = cv2.StereoSGBM_create(
+                minDisparity=0, numDisparities=num, blockSize=b, P1=8 * 3 * b * b,
+                P2=32 * 3 * b * b, uniquenessRatio=10, speckleWindowSize=100,
+                speckleRange=2, disp12MaxDiff=1, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+        return self._matchers[num]
 
     def __call__(self, sample: dict) -> torch.Tensor:
-        def grey(t: torch.Tensor) -> np.ndarray:
-            return cv2.cvtColor(t.permute(1, 2, 0).numpy().astype(np.uint8), cv2.COLOR_RGB2GRAY)
+        def rgb(t: torch.Tensor) -> np.ndarray:
+            return np.ascontiguousarray(t.permute(1, 2, 0).numpy().clip(0, 255).astype(np.uint8))
 
-        d = self.matcher.compute(grey(sample["left"]), grey(sample["right"]))
+        matcher = self._matcher(self.search_range(sample))
+        d = matcher.compute(rgb(sample["left"]), rgb(sample["right"]))
         return torch.from_numpy(np.maximum(d.astype(np.float32) / 16.0, 0.0))
 
 
-def open_dataset(fmt: str, data: Path):
-    """The loader of ``data`` in layout ``fmt`` (MiddEval3 resolution and KITTI year are
-    read off the folder: the first of trainingF/H/Q; colored_0 means 2012)."""
+def guess_format(data: Path) -> str | None:
+    """The layout of a real benchmark folder, from the folders it holds (or None)."""
     data = Path(data)
+    if any((data / f"training{r}").is_dir() for r in "FHQ"):
+        return "middlebury"
+    if (data / "training" / "colored_0").is_dir() or (data / "training" / "image_2").is_dir():
+        return "kitti"
+    if (data / "two_view_training").is_dir():
+        return "eth3d"
+    if (data / "dataset.json").is_file():
+        return "ours"
+    return None
+
+
+def parse_real(text: str) -> tuple[Path, str]:
+    """``DIR[:FORMAT]`` (``--real``) -> (absolute folder, format); the format is guessed
+    from the folder when not given."""
+    folder, _, fmt = text.rpartition(":")
+    if not folder or fmt not in LOADERS:
+        folder, fmt = text, ""
+    path = Path(folder).absolute()
+    fmt = fmt or guess_format(path) or ""
+    if not path.is_dir():
+        raise SpecError(f"--real {text}: folder not found")
+    if fmt not in LOADERS:
+        raise SpecError(f"--real {text}: cannot tell the layout; add :FORMAT "
+                        f"({', '.join(LOADERS)})")
+    return path, fmt
+
+
+def open_dataset(fmt: str, data: Path | None):
+    """The loader of ``data`` in layout ``fmt`` (MiddEval3 resolution and KITTI year are
+    read off the folder: the first of trainingF/H/Q; colored_0 means 2012). ``builtin``
+    needs no folder."""
     if fmt not in LOADERS:
         raise SpecError(f"--format: unknown format '{fmt}' ({', '.join(LOADERS)})")
+    if fmt == "builtin":
+        return BuiltinMotorcycle()
+    if data is None:
+        raise SpecError(f"--data: required with --format {fmt}")
+    data = Path(data)
     if not data.is_dir():
         raise SpecError(f"{data}: data folder not found")
     if fmt == "middlebury":
@@ -94,7 +155,7 @@ def open_dataset(fmt: str, data: Path):
     return LOADERS[fmt](data)
 
 
-def evaluate(method, data: Path, fmt: str, limit: int | None = None) -> dict:
+def evaluate(method, data: Path | None, fmt: str, limit: int | None = None) -> dict:
     """Metrics of ``method`` over the samples of ``data`` in layout ``fmt``."""
     dataset = open_dataset(fmt, data)
     acc = MetricAccumulator()
@@ -105,7 +166,8 @@ def evaluate(method, data: Path, fmt: str, limit: int | None = None) -> dict:
         acc.add(pred, s["disparity"], s["valid"], s.get("masks"))
     result = acc.result()
     region, metric = BENCHMARK_RULE[fmt]
-    return {"format": fmt, "data": str(data), "samples": count, "regions": result,
+    return {"format": fmt, "data": "scikit-image" if data is None else str(data),
+            "samples": count, "regions": result,
             "benchmark": {"region": region, "metric": metric,
                           "value": result.get(region, {}).get(metric)}}
 

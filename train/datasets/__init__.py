@@ -1,6 +1,7 @@
 """Stereo datasets in one sample format (see :mod:`train.datasets.sample`)."""
 
 from train.datasets.base import StereoDataset, Transform
+from train.datasets.builtin import BuiltinMotorcycle
 from train.datasets.eth3d import ETH3D
 from train.datasets.kitti import KITTI
 from train.datasets.middlebury import MiddEval3, Middlebury2014
@@ -9,9 +10,11 @@ from train.datasets.ours import OurCorpus
 from train.datasets.sample import collate, make_sample
 from train.datasets.sceneflow import SceneFlow
 
-#: ``format`` name (configs, ``--format``) -> loader class.
+#: ``format`` name (configs, ``--format``) -> loader class. ``builtin`` is the real pair
+#: inside scikit-image and takes no folder.
 LOADERS = {"ours": OurCorpus, "sceneflow": SceneFlow, "kitti": KITTI,
-           "middlebury": MiddEval3, "eth3d": ETH3D}
+           "middlebury": MiddEval3, "eth3d": ETH3D, "builtin": BuiltinMotorcycle}
 
-__all__ = ["ETH3D", "KITTI", "LOADERS", "MiddEval3", "Middlebury2014", "Mixture", "OurCorpus",
-           "SceneFlow", "StereoDataset", "Transform", "collate", "make_sample"]
+__all__ = ["ETH3D", "KITTI", "LOADERS", "BuiltinMotorcycle", "MiddEval3", "Middlebury2014",
+           "Mixture", "OurCorpus", "SceneFlow", "StereoDataset", "Transform", "collate",
+           "make_sample"]

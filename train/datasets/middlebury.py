@@ -35,13 +35,16 @@ def load_middlebury_style(name: str, folder: Path, gt_folder: Path, disp_file: s
                           right_file: str = "im1.png") -> dict:
     """One Middlebury-format scene: images and ``calib.txt`` in ``folder``, ``disp_file``
     and the optional ``mask0nocc.png`` in ``gt_folder``."""
-    rig, _ = read_calib_txt(folder / "calib.txt")
+    rig, extras = read_calib_txt(folder / "calib.txt")
     disp = read_pfm(gt_folder / disp_file)
     valid = np.isfinite(disp)
     nocc_path = gt_folder / "mask0nocc.png"
     masks = masks_from_nocc(valid, read_png(nocc_path)) if nocc_path.is_file() else None
-    return make_sample(name, read_rgb(folder / "im0.png"), read_rgb(folder / right_file),
-                       disp, valid, calib_from_rig(rig), masks)
+    sample = make_sample(name, read_rgb(folder / "im0.png"), read_rgb(folder / right_file),
+                         disp, valid, calib_from_rig(rig), masks)
+    if "ndisp" in extras:
+        sample["ndisp"] = int(extras["ndisp"])
+    return sample
 
 
 def scene_folders(root: Path) -> list[Path]:

@@ -9,6 +9,7 @@ import numpy as np
 from render.dataset import Dataset
 from render.io import read_pfm, read_png
 from render.masks import Mask, has
+from render.rig import read_calib_txt
 from scenes.errors import SpecError
 from train.datasets.base import StereoDataset, Transform
 from train.datasets.sample import make_sample, read_calib_json, read_rgb
@@ -33,6 +34,10 @@ class OurCorpus(StereoDataset):
     def load(self, item: tuple[Path, str]) -> dict:
         folder, name = item
         masks = read_png(folder / "masks0.png").astype(np.int32)
-        return make_sample(name, read_rgb(folder / "im0.png"), read_rgb(folder / "im1.png"),
-                           read_pfm(folder / "disp0.pfm"), has(masks, Mask.VALID),
-                           read_calib_json(folder / "calib.json"), masks)
+        sample = make_sample(name, read_rgb(folder / "im0.png"), read_rgb(folder / "im1.png"),
+                             read_pfm(folder / "disp0.pfm"), has(masks, Mask.VALID),
+                             read_calib_json(folder / "calib.json"), masks)
+        ndisp = read_calib_txt(folder / "calib.txt")[1].get("ndisp")
+        if ndisp is not None:
+            sample["ndisp"] = int(ndisp)
+        return sample

@@ -13,6 +13,10 @@ A sample is a plain dict (so that ``torch.utils.data.default_collate`` batches i
 * ``masks`` (only where the source knows mask classes): ``(1, H, W)`` int32 bits of
   :class:`render.masks.Mask`.
 * ``name``: str, ``"<source>/<sample id>"``.
+* ``ndisp`` (only where the source states one): int, the disparity search range in
+  pixels (Middlebury / ETH3D ``calib.txt`` ``ndisp``; ours the sample's ``calib.txt``
+  bound ``ceil(max d) + 1``); scaled with the image by a resize. The SGBM baseline
+  searches ``[0, ndisp)``.
 """
 
 from __future__ import annotations
