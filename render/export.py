@@ -1,17 +1,39 @@
 """``mocha-synth export``: our corpora in the published SceneFlow, Middlebury and KITTI
-layouts, so existing stereo training code reads them unchanged.
+layouts, so existing stereo training code reads them unchanged (checked against the
+loaders of RAFT-Stereo, IGEV-Stereo and torchvision). Sample ``NNNNNN`` keeps its id.
 
-* ``sceneflow`` (FlyingThings3D): ``frames_finalpass/TRAIN/A/NNNNNN/{left,right}/0000.png``
-  and ``disparity/TRAIN/A/NNNNNN/{left,right}/0000.pfm`` (positive disparities, PFM).
-* ``middlebury`` (MiddEval3): ``trainingF/NNNNNN/{im0.png, im1.png, disp0GT.pfm,
-  mask0nocc.png, calib.txt}``; unknown disparities are ``inf`` as in Middlebury.
+* ``sceneflow`` (FlyingThings3D; point a loader's ``FlyingThings3D`` root here):
+  ``frames_finalpass/<split>/A/NNNNNN/{left,right}/0000.png`` and
+  ``disparity/<split>/A/NNNNNN/{left,right}/0000.pfm`` (positive disparities, PFM, both
+  views). SceneFlow has no invalid-pixel value, so pixels without ground truth (mask bit
+  VALID off: sky, ...) are ``inf`` in these PFMs; the loaders drop them (RAFT-Stereo and
+  IGEV-Stereo keep ``|d| < 512``, torchvision's ``MakeValidDisparityMask`` ``0 < d <
+  max``, ours keeps finite values). ``<split>`` is ``TRAIN``, or ``TEST`` for the held-out
+  samples (``things_test=True`` reads ``TEST``): with ``test_fraction`` F and n samples,
+  TEST holds the last ``ceil(F * n)`` samples in sample-index order, at least one when
+  n >= 2 and F > 0, never all (TRAIN keeps at least one; n = 1 goes to TRAIN).
+* ``middlebury`` (MiddEval3; the export root is the ``MiddEval3`` folder):
+  ``trainingF/NNNNNN/{im0.png, im1.png, disp0GT.pfm, mask0nocc.png, calib.txt}``;
+  unknown disparities are ``inf`` as in Middlebury. ``official_train.txt`` lists the
+  scene names, one a line (RAFT-Stereo reads it). ``trainingH`` and ``trainingQ`` are
+  relative symlinks to ``trainingF`` (copies where the file system has no symlinks), so
+  ``H`` and ``Q`` loaders find the scenes (IGEV-Stereo lists ``trainingH``): they hold
+  the full-resolution data, the resolution is not reduced.
 * ``kitti`` (KITTI 2015): ``training/{image_2,image_3}/NNNNNN_10.png``,
-  ``training/disp_occ_0`` (all valid pixels) and ``training/disp_noc_0`` (non-occluded)
-  as uint16 PNG (d * 256, 0 = invalid); disparities above 255.99 px are invalid there.
+  ``training/disp_occ_{0,1}`` (all valid pixels) and ``training/disp_noc_{0,1}``
+  (non-occluded) as uint16 PNG (d * 256, 0 = invalid); disparities above 255.99 px are
+  invalid there. ``_0`` is the left view (``disp0``, ``masks0``), ``_1`` the right view
+  (``disp1``, ``masks1``), as torchvision's ``Kitti2015Stereo`` reads ``disp_occ_1``
+  (in real KITTI 2015 ``_1`` is the second frame's disparity in the left view).
+
+``test_fraction`` splits the ``sceneflow`` layout only; the other two export every
+sample as training data.
 """
 
 from __future__ import annotations
 
+import math
+import os
 import shutil
 from pathlib import Path
 
@@ -19,44 +41,86 @@ import numpy as np
 
 from render.dataset import Dataset
 from render.io import read_pfm, read_png, write_kitti_disparity, write_pfm
-from render.masks import Mask
+from render.masks import Mask, has
 from scenes.errors import SpecError
 
 LAYOUTS = ("sceneflow", "middlebury", "kitti")
+DEFAULT_TEST_FRACTION = 0.1
+KITTI_MAX_DISPARITY = 255.99
+MIDDLEBURY_ALIASES = ("trainingH", "trainingQ")
 
 
-def _export_one(layout: str, src: Path, out: Path, name: str) -> None:
-    masks = read_png(src / "masks0.png")
-    valid = (masks & Mask.VALID) != 0
-    hidden = (masks & (Mask.OCCLUDED | Mask.OUT_OF_VIEW)) != 0
-    disp = read_pfm(src / "disp0.pfm")
-    if layout == "sceneflow":
-        for side, k in (("left", 0), ("right", 1)):
-            (out / "frames_finalpass/TRAIN/A" / name / side).mkdir(parents=True, exist_ok=True)
-            (out / "disparity/TRAIN/A" / name / side).mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(src / f"im{k}.png",
-                            out / "frames_finalpass/TRAIN/A" / name / side / "0000.png")
-            shutil.copyfile(src / f"disp{k}.pfm",
-                            out / "disparity/TRAIN/A" / name / side / "0000.pfm")
-    elif layout == "middlebury":
-        dst = out / "trainingF" / name
-        dst.mkdir(parents=True, exist_ok=True)
-        for f in ("im0.png", "im1.png", "mask0nocc.png", "calib.txt"):
-            shutil.copyfile(src / f, dst / f)
-        write_pfm(dst / "disp0GT.pfm", np.where(valid, disp, np.inf).astype(np.float32))
-    else:
-        root = out / "training"
-        for folder in ("image_2", "image_3", "disp_occ_0", "disp_noc_0"):
-            (root / folder).mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(src / "im0.png", root / "image_2" / f"{name}_10.png")
-        shutil.copyfile(src / "im1.png", root / "image_3" / f"{name}_10.png")
-        encodable = valid & (disp < 255.99)
-        write_kitti_disparity(root / "disp_occ_0" / f"{name}_10.png", disp, encodable)
-        write_kitti_disparity(root / "disp_noc_0" / f"{name}_10.png", disp, encodable & ~hidden)
+def held_out(indices: list[int], fraction: float) -> set[int]:
+    """The sample indices of the SceneFlow ``TEST`` split (see the module docstring)."""
+    if not 0.0 <= fraction < 1.0:
+        raise SpecError(f"--test-fraction: {fraction} is not in [0, 1)")
+    n = len(indices)
+    if fraction == 0.0 or n < 2:
+        return set()
+    count = min(n - 1, max(1, math.ceil(round(fraction * n, 9))))
+    return set(sorted(indices)[n - count:])
 
 
-def export_dataset(root: Path, layout: str, out: Path) -> int:
-    """Export every ``ok`` sample; returns how many. Refuses an existing ``out``."""
+def _view(src: Path, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """View ``k``'s disparity, VALID pixels and hidden (occluded or out-of-view) pixels."""
+    masks = read_png(src / f"masks{k}.png")
+    hidden = has(masks, Mask.OCCLUDED) | has(masks, Mask.OUT_OF_VIEW)
+    return read_pfm(src / f"disp{k}.pfm"), has(masks, Mask.VALID), hidden
+
+
+def _sceneflow(src: Path, out: Path, name: str, split: str) -> None:
+    for side, k in (("left", 0), ("right", 1)):
+        disp, valid, _ = _view(src, k)
+        frames = out / "frames_finalpass" / split / "A" / name / side
+        disps = out / "disparity" / split / "A" / name / side
+        frames.mkdir(parents=True, exist_ok=True)
+        disps.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(src / f"im{k}.png", frames / "0000.png")
+        write_pfm(disps / "0000.pfm", np.where(valid, disp, np.float32(np.inf)))
+
+
+def _middlebury(src: Path, out: Path, name: str) -> None:
+    dst = out / "trainingF" / name
+    dst.mkdir(parents=True, exist_ok=True)
+    for f in ("im0.png", "im1.png", "mask0nocc.png", "calib.txt"):
+        shutil.copyfile(src / f, dst / f)
+    disp, valid, _ = _view(src, 0)
+    write_pfm(dst / "disp0GT.pfm", np.where(valid, disp, np.float32(np.inf)))
+
+
+def _middlebury_index(out: Path, names: list[str]) -> None:
+    """``official_train.txt`` and the ``trainingH`` / ``trainingQ`` aliases of trainingF."""
+    (out / "trainingF").mkdir(parents=True, exist_ok=True)
+    (out / "official_train.txt").write_text("".join(f"{n}\n" for n in sorted(names)))
+    for alias in MIDDLEBURY_ALIASES:
+        try:
+            os.symlink("trainingF", out / alias, target_is_directory=True)
+        except OSError:
+            shutil.copytree(out / "trainingF", out / alias)
+
+
+def _kitti(src: Path, out: Path, name: str) -> None:
+    root = out / "training"
+    for folder in ("image_2", "image_3", "disp_occ_0", "disp_noc_0", "disp_occ_1",
+                   "disp_noc_1"):
+        (root / folder).mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(src / "im0.png", root / "image_2" / f"{name}_10.png")
+    shutil.copyfile(src / "im1.png", root / "image_3" / f"{name}_10.png")
+    for k in (0, 1):
+        disp, valid, hidden = _view(src, k)
+        encodable = valid & (disp < KITTI_MAX_DISPARITY)
+        write_kitti_disparity(root / f"disp_occ_{k}" / f"{name}_10.png", disp, encodable)
+        write_kitti_disparity(root / f"disp_noc_{k}" / f"{name}_10.png", disp,
+                              encodable & ~hidden)
+
+
+def export_dataset(root: Path, layout: str, out: Path,
+                   test_fraction: float = DEFAULT_TEST_FRACTION) -> int:
+    """Export every ``ok`` sample; returns how many. Refuses an existing ``out``.
+
+    ``test_fraction``: the share of samples in SceneFlow's ``TEST`` split (``sceneflow``
+    only, module docstring).
+    """
     if layout not in LAYOUTS:
         raise SpecError(f"--layout: unknown layout '{layout}' ({', '.join(LAYOUTS)})")
     ds = Dataset(Path(root))
@@ -65,13 +129,22 @@ def export_dataset(root: Path, layout: str, out: Path) -> int:
     out = Path(out)
     if out.exists():
         raise SpecError(f"{out}: output folder exists")
+    finished = ds.finished()
+    test = held_out(list(finished), test_fraction)
     tmp = out.with_name(f".{out.name}.tmp")
     shutil.rmtree(tmp, ignore_errors=True)
-    finished = ds.finished()
     try:
         for index, entry in sorted(finished.items()):
-            _export_one(layout, ds.sample_dir(index), tmp, entry["id"])
+            src = ds.sample_dir(index)
+            if layout == "sceneflow":
+                _sceneflow(src, tmp, entry["id"], "TEST" if index in test else "TRAIN")
+            elif layout == "middlebury":
+                _middlebury(src, tmp, entry["id"])
+            else:
+                _kitti(src, tmp, entry["id"])
         tmp.mkdir(parents=True, exist_ok=True)
+        if layout == "middlebury":
+            _middlebury_index(tmp, [e["id"] for e in finished.values()])
         tmp.rename(out)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

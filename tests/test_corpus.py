@@ -155,15 +155,16 @@ def read_pfm_independently(path: str) -> np.ndarray:
 def test_export_sceneflow_and_kitti_read_by_independent_loaders(reference, tmp_path):
     res = cli("export", reference, "--layout", "sceneflow", "--out", tmp_path / "sf")
     assert res.returncode == 0, res.stderr
-    lefts = sorted(glob.glob(str(tmp_path / "sf" / "frames_finalpass" / "TRAIN" / "*" / "*" /
+    lefts = sorted(glob.glob(str(tmp_path / "sf" / "frames_finalpass" / "*" / "*" / "*" /
                                  "left" / "*.png")))
-    assert len(lefts) == N
+    assert len(lefts) == N and sum("/TEST/" in p for p in lefts) == 1  # --test-fraction 0.1
     for left in lefts:
         right = left.replace("/left/", "/right/")
         disp = read_pfm_independently(left.replace("frames_finalpass", "disparity")
                                       .replace(".png", ".pfm"))
         assert np.asarray(Image.open(right)).shape[:2] == disp.shape
-        assert np.nanmax(disp) > 3 and disp.min() >= 0
+        finite = disp[np.isfinite(disp)]  # inf: no ground truth (sky)
+        assert finite.max() > 3 and finite.min() >= 0
     assert cli("export", reference, "--layout", "kitti", "--out", tmp_path / "k").returncode == 0
     for left in sorted(glob.glob(str(tmp_path / "k" / "training" / "image_2" / "*_10.png"))):
         raw = np.asarray(Image.open(left.replace("image_2", "disp_occ_0")), dtype=np.float32)

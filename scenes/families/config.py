@@ -2,7 +2,13 @@
 
 Every key is validated; an unknown key or an out-of-range value raises
 :class:`SpecError` naming the file and the key, e.g.
-``configs/families/flying.yaml: flying.objects: ...``. Ranges are ``[low, high]``.
+``configs/families/flying.yaml: flying.objects: ...``. Ranges are ``[low, high]``;
+``rig.fx``, ``rig.baseline`` and ``flying.size`` have ``low > 0``, counts ``low >= 0``.
+
+A config that validates always samples: the depth interval ``[fx B / (d_max + doffs),
+fx B / (d_min + doffs)]`` of the ``disparity`` range must leave each sampler the room its
+draws need (:data:`MIN_DEPTH_SPAN`, checked at the smallest ``fx * B``), else the error
+names ``disparity``, ``rig.doffs``, ``rig.fx`` and ``rig.baseline``.
 """
 
 from __future__ import annotations
@@ -10,7 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import Field, ValidationError, model_validator
+from pydantic import AfterValidator, Field, ValidationError, model_validator
 
 from scenes.errors import SpecError
 from scenes.spec import Strict, format_validation_error, read_structured
@@ -40,11 +46,39 @@ class Range(Strict):
         return self
 
 
+def _positive(r: Range) -> Range:
+    if r.low <= 0:
+        raise ValueError(f"low {r.low} must be > 0")
+    return r
+
+
+def _count(r: Range) -> Range:
+    if r.low < 0:
+        raise ValueError(f"low {r.low} must be >= 0 (a count)")
+    return r
+
+
+PositiveRange = Annotated[Range, AfterValidator(_positive)]
+Count = Annotated[Range, AfterValidator(_count)]
+
+#: The samplers put the far surface (backdrop, back wall, end building) at this fraction
+#: of the far depth, so that it stays inside the requested disparity range.
+FAR_FRACTION = 0.995
+#: Least camera-z span (m) between the near depth and ``FAR_FRACTION`` * far depth that
+#: each sampler's draws need: street places cars 3 m inside both ends (trees 2 m / 3 m,
+#: poles 1 m / 2 m, puddles < 1 m); indoor boxes are 10-35 % of the span, so 1 cm keeps
+#: them >= 1 mm (smaller scales are not invertible transforms for ``SceneSpec``); flying
+#: only needs a non-empty interval, its objects are bounded by MIN_OBJECT_SIZE.
+MIN_DEPTH_SPAN = {"flying": 0.0, "street": 6.0, "indoor": 0.01}
+#: Smallest flying object (m): its thin rods are 2 % of that thick.
+MIN_OBJECT_SIZE = 0.002
+
+
 class RigRanges(Strict):
     width: int = Field(default=320, gt=0, le=8192)
     height: int = Field(default=240, gt=0, le=8192)
-    fx: Range = Field(default_factory=lambda: Range(low=250.0, high=320.0))
-    baseline: Range = Field(default_factory=lambda: Range(low=0.08, high=0.2))
+    fx: PositiveRange = Field(default_factory=lambda: Range(low=250.0, high=320.0))
+    baseline: PositiveRange = Field(default_factory=lambda: Range(low=0.08, high=0.2))
     doffs: float = 0.0
 
 
@@ -79,22 +113,22 @@ class MaterialMix(Strict):
 
 
 class FlyingParams(Strict):
-    objects: Range = Field(default_factory=lambda: Range(low=6, high=12))
-    size: Range = Field(default_factory=lambda: Range(low=0.15, high=0.4))
+    objects: Count = Field(default_factory=lambda: Range(low=6, high=12))
+    size: PositiveRange = Field(default_factory=lambda: Range(low=0.15, high=0.4))
     thin_fraction: Prob = 0.1
 
 
 class StreetParams(Strict):
-    cars: Range = Field(default_factory=lambda: Range(low=1, high=4))
-    poles: Range = Field(default_factory=lambda: Range(low=2, high=5))
-    trees: Range = Field(default_factory=lambda: Range(low=0, high=3))
+    cars: Count = Field(default_factory=lambda: Range(low=1, high=4))
+    poles: Count = Field(default_factory=lambda: Range(low=2, high=5))
+    trees: Count = Field(default_factory=lambda: Range(low=0, high=3))
     wires: Prob = 0.7
     fence: Prob = 0.3
 
 
 class IndoorParams(Strict):
-    shelves: Range = Field(default_factory=lambda: Range(low=1, high=3))
-    objects: Range = Field(default_factory=lambda: Range(low=3, high=8))
+    shelves: Count = Field(default_factory=lambda: Range(low=1, high=3))
+    objects: Count = Field(default_factory=lambda: Range(low=3, high=8))
     mirror: Prob = 0.5
     glass: Prob = 0.5
     textureless_walls: Prob = 0.5
@@ -116,10 +150,47 @@ class FamilyConfig(Strict):
     indoor: IndoorParams = Field(default_factory=IndoorParams)
 
     @model_validator(mode="after")
-    def _positive_disparity(self) -> FamilyConfig:
+    def _reachable_depths(self) -> FamilyConfig:
         if self.disparity.low + self.rig.doffs <= 0:
             raise ValueError("disparity.low + rig.doffs must be > 0 (finite far depth)")
+        need, span, near, far = depth_span(self)
+        if span < need + 1e-9 * (1.0 + far):
+            raise ValueError(
+                f"{self.family} needs {FAR_FRACTION} * far depth - near depth >= {need:g} m, "
+                f"but disparity [{self.disparity.low:g}, {self.disparity.high:g}] with "
+                f"rig.doffs {self.rig.doffs:g} at the smallest rig.fx * rig.baseline "
+                f"({self.rig.fx.low:g} * {self.rig.baseline.low:g}) gives near {near:.4g} m, "
+                f"{FAR_FRACTION} * far {far:.4g} m; raise disparity.high, rig.fx or "
+                f"rig.baseline, or lower disparity.low or rig.doffs")
+        if self.family == "flying" and (size := smallest_flying_object(self)) < MIN_OBJECT_SIZE:
+            raise ValueError(
+                f"flying objects can be {size:.3g} m across, below {MIN_OBJECT_SIZE} m: raise "
+                f"flying.size.low, rig.width, rig.baseline, rig.fx or disparity.high, or "
+                f"lower disparity.low or rig.doffs")
         return self
+
+
+def depth_span(cfg: FamilyConfig) -> tuple[float, float, float, float]:
+    """``(needed, worst span, near, usable far)`` in metres for ``cfg``'s sampler.
+
+    Depths are ``fx B / (d + doffs)``; the span ``FAR_FRACTION * far - near`` grows with
+    ``fx B``, so its worst case is at ``rig.fx.low * rig.baseline.low``. Needs
+    ``disparity.low + rig.doffs > 0``.
+    """
+    fb = cfg.rig.fx.low * cfg.rig.baseline.low
+    near = fb / (cfg.disparity.high + cfg.rig.doffs)
+    far = FAR_FRACTION * fb / (cfg.disparity.low + cfg.rig.doffs)
+    return MIN_DEPTH_SPAN[cfg.family], far - near, near, far
+
+
+def smallest_flying_object(cfg: FamilyConfig) -> float:
+    """Least object size (m) flying.py can draw: ``flying.size`` times 0.3 of the view
+    width at the usable far depth, ``width / fx * far = width * FAR_FRACTION * B /
+    (d_min + doffs)``, capped at 45 % of the depth span; smallest at the low ``fx``, ``B``."""
+    _, _, near, far = depth_span(cfg)
+    view = cfg.rig.width * FAR_FRACTION * cfg.rig.baseline.low / (cfg.disparity.low
+                                                                    + cfg.rig.doffs)
+    return min(cfg.flying.size.low * view * 0.3, 0.45 * (far / FAR_FRACTION - near))
 
 
 def load_family_config(path: Path | str) -> FamilyConfig:

@@ -18,7 +18,7 @@ from scenes.families.common import (
     target_depths,
     uniform,
 )
-from scenes.families.config import FamilyConfig
+from scenes.families.config import FAR_FRACTION, FamilyConfig
 from scenes.material_library import matte_plastic
 from scenes.placement import frustum_point, half_extent_at, pose, random_rotation
 
@@ -27,7 +27,7 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[dict, dict]:
     """One scene dict and its manifest parameters."""
     rig = sample_rig(cfg, rng)
     depths = target_depths(cfg, rig)
-    far = depths.far * 0.995
+    far = depths.far * FAR_FRACTION  # >= near (config validation)
     x0, x1, y0, y1 = half_extent_at(rig, far)
     objects = [{"name": "backdrop", "shape": {"type": "rectangle"},
                 "to_world": pose(None, ((x1 - x0) * 0.6, (y1 - y0) * 0.6, 1.0),
@@ -36,6 +36,7 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[dict, dict]:
     n = integer(cfg.flying.objects, rng)
     for k in range(n):
         # size is a fraction of the far depth's view width, capped by the depth range
+        # (config.smallest_flying_object keeps it >= MIN_OBJECT_SIZE)
         size = uniform(cfg.flying.size, rng) * (x1 - x0) * 0.3
         size = min(size, 0.45 * (depths.far - depths.near))
         z = float(rng.uniform(depths.near + size, depths.far - size))

@@ -18,7 +18,7 @@ from scenes.families.common import (
     sample_rig,
     target_depths,
 )
-from scenes.families.config import FamilyConfig
+from scenes.families.config import FAR_FRACTION, FamilyConfig
 from scenes.placement import facing_camera, half_extent_at, pose
 
 
@@ -32,7 +32,7 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[dict, dict]:
     rig = sample_rig(cfg, rng)
     depths = target_depths(cfg, rig)
     p = cfg.indoor
-    far = depths.far * 0.995
+    far = depths.far * FAR_FRACTION  # >= near (config validation)
     # Room half-sizes: large enough that side walls, floor and ceiling are >= near deep
     # wherever they are seen, and cover the frustum at the back wall.
     xl, xr, yt, yb = (abs(v) for v in half_extent_at(rig, depths.near))

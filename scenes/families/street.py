@@ -22,7 +22,7 @@ from scenes.families.common import (
     sample_rig,
     target_depths,
 )
-from scenes.families.config import FamilyConfig
+from scenes.families.config import FAR_FRACTION, FamilyConfig
 from scenes.families.roles import role_material
 from scenes.placement import half_extent_at
 from scenes.spec import MaterialSpec
@@ -43,7 +43,7 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[dict, dict]:
     rig = sample_rig(cfg, rng)
     depths = target_depths(cfg, rig)
     p = cfg.street
-    near, far = depths.near, depths.far * 0.995
+    near, far = depths.near, depths.far * FAR_FRACTION  # far - near >= MIN_DEPTH_SPAN
     wet = rng.random() < cfg.weather.rain
     snowy = rng.random() < cfg.weather.snow
     # Camera height: the bottom row sees the ground at fy * h / (H - cy) >= near.
