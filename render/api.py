@@ -12,6 +12,7 @@ import numpy as np
 from render.corpus import Job, run_corpus
 from render.mitsuba_backend import MitsubaRenderer
 from render.mitsuba_env import choose_variant
+from render.paths import check_output_folder
 from render.sample import atomic_folder, write_sample_files
 from render.sensor import apply_sensor
 from scenes.errors import SpecError
@@ -57,7 +58,10 @@ def render_sample(spec: SceneSpec, out: Path, base_dir: Path | None = None,
         linear_exr: also write im0.exr / im1.exr with linear radiance.
         backend: ``mitsuba`` or ``cycles`` for the images; ground truth always comes
             from the exact Mitsuba ray caster.
+
+    ``out`` is checked (writable, and new unless ``overwrite``) before any rendering.
     """
+    out = check_output_folder(out, overwrite)
     spec = spec.with_spp(spp)
     t0 = time.perf_counter()
     renderer = MitsubaRenderer(spec, base_dir)
@@ -93,6 +97,7 @@ def render_stress(suite: str, out: Path, width: int = 320, height: int = 240,
     if suite not in (*SUITES, "all"):
         raise SpecError(f"--suite: unknown suite '{suite}' (choose from "
                         f"{', '.join([*SUITES, 'all'])})")
+    out = check_output_folder(out, resumable=True)
     rig = default_rig(width, height)
     jobs = [Job(i, "spec", {"scene": case.scene, "spp": spp},
                 {"family": f"stress/{name}", "suite": name, "case": case.name,
@@ -112,6 +117,7 @@ def generate(config: Path, out: Path, n: int, seed: int = 0, spp: int | None = N
     Sample ``i`` is a pure function of (config, seed, i); re-running the same command
     resumes. ``size`` = (width, height) overrides the config's image size.
     """
+    out = check_output_folder(out, resumable=True)
     cfg = load_family_config(config)
     if size is not None:
         cfg = cfg.model_copy(update={"rig": cfg.rig.model_copy(

@@ -42,6 +42,7 @@ import numpy as np
 from render.dataset import Dataset
 from render.io import read_pfm, read_png, write_kitti_disparity, write_pfm
 from render.masks import Mask, has
+from render.paths import check_output_folder
 from scenes.errors import SpecError
 
 LAYOUTS = ("sceneflow", "middlebury", "kitti")
@@ -121,6 +122,7 @@ def export_dataset(root: Path, layout: str, out: Path,
     ``test_fraction``: the share of samples in SceneFlow's ``TEST`` split (``sceneflow``
     only, module docstring).
     """
+    check_output_folder(out, exists_hint="")
     if layout not in LAYOUTS:
         raise SpecError(f"--layout: unknown layout '{layout}' ({', '.join(LAYOUTS)})")
     ds = Dataset(Path(root))

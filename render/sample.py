@@ -17,9 +17,9 @@ import trimesh
 
 from render.io import write_exr, write_pfm, write_png_rgb, write_png_u8, write_png_u16
 from render.masks import nocc_from_masks
+from render.paths import check_output_folder
 from render.rig import StereoRig
 from render.truth import ViewTruth
-from scenes.errors import SpecError
 from scenes.spec import SceneSpec, ShapeSpec
 
 SAMPLE_FILES = ("im0.png", "im1.png", "disp0.pfm", "disp1.pfm", "depth0.exr", "depth1.exr",
@@ -82,12 +82,11 @@ def externalised(spec: SceneSpec, folder: Path) -> SceneSpec:
 def atomic_folder(target: Path, fill: Callable[[Path], None], overwrite: bool = False) -> None:
     """Create ``target`` by running ``fill(tmp)`` on a temporary sibling, then renaming.
 
-    Raises :class:`SpecError` if ``target`` exists and ``overwrite`` is false. On any
-    exception the temporary folder is removed and ``target`` is left as it was.
+    Raises :class:`SpecError` if ``target`` exists and ``overwrite`` is false, or cannot
+    be written (:func:`render.paths.check_output_folder`). On any exception the temporary
+    folder is removed and ``target`` is left as it was.
     """
-    target = Path(target)
-    if target.exists() and not overwrite:
-        raise SpecError(f"{target}: output folder exists (use --force to replace it)")
+    target = check_output_folder(target, overwrite)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = target.parent / f".{target.name}.tmp-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)

@@ -22,12 +22,15 @@ See docs/scene-format.md for the complete format.
 from __future__ import annotations
 
 import json
+import types
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 import numpy as np
 import yaml
 from pydantic import (
+    AfterValidator,
     BaseModel,
     ConfigDict,
     Field,
@@ -36,12 +39,31 @@ from pydantic import (
     field_validator,
     model_validator,
 )
+from pydantic_core import PydanticCustomError
 
 from scenes.errors import SpecError
 
 Matrix4 = list[list[float]]
 RGB = Annotated[list[Annotated[float, Field(ge=0.0)]], Field(min_length=3, max_length=3)]
 Unit = Annotated[float, Field(ge=0.0, le=1.0)]
+#: Radiance or intensity: a grey value or RGB, never negative.
+Power = Annotated[float, Field(ge=0.0)] | RGB
+#: Seeds of numpy generators and of the integrators (Mitsuba takes 2 * seed + view as
+#: a uint32, Blender an int32).
+Seed = Annotated[int, Field(ge=0, le=2**31 - 1)]
+#: Pixel coordinates and offsets (principal point, doffs), in a range a float32 holds.
+Pixels = Annotated[float, Field(ge=-1e6, le=1e6)]
+#: Largest image (width * height) of a rig: 8192 x 8192.
+MAX_PIXELS = 8192 * 8192
+
+
+def _nonzero(v: list[float]) -> list[float]:
+    if not np.linalg.norm(v) > 1e-9:
+        raise ValueError("a direction must not be the zero vector")
+    return v
+
+
+Direction = Annotated[list[float], Field(min_length=3, max_length=3), AfterValidator(_nonzero)]
 IDENTITY4: Matrix4 = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0],
                       [0.0, 0.0, 0.0, 1.0]]
 
@@ -51,10 +73,91 @@ IDENTITY4: Matrix4 = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0
 # are kept and ignored.
 
 
-class Strict(BaseModel):
-    """Base for all spec models: unknown keys are errors, values re-validated on copy."""
+def _numeric_check(ann: Any) -> Callable[[Any], str | None] | None:
+    """A check of raw input against the ``int`` / ``float`` parts of annotation ``ann``
+    (returning why it fails, or None), or None where ``ann`` holds no number.
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    Pydantic's lax mode would turn ``true`` or ``"32"`` into 1 or 32; here a bool or a
+    string where a number is expected is an error. Numbers of any kind (numpy scalars,
+    ints for floats) and tuples for lists pass on to pydantic as before.
+    """
+    origin = get_origin(ann)
+    if origin is Annotated:
+        return _numeric_check(get_args(ann)[0])
+    if ann in (int, float):
+        what = "an integer" if ann is int else "a number"
+
+        def leaf(value: Any) -> str | None:
+            if isinstance(value, bool | np.bool_ | str | bytes):
+                return f"must be {what}, not {type(value).__name__}"
+            return None
+        return leaf
+    if origin in (list, tuple):
+        checks = [_numeric_check(a) for a in get_args(ann) if a is not Ellipsis]
+        if not any(checks):
+            return None
+
+        def items(value: Any) -> str | None:
+            if not isinstance(value, list | tuple):
+                return None
+            for i, x in enumerate(value):
+                check = checks[min(i, len(checks) - 1)]
+                why = check(x) if check else None
+                if why:
+                    return f"[{i}]{'' if why.startswith('[') else ' '}{why}"
+            return None
+        return items
+    if origin in (Union, types.UnionType):
+        members = [a for a in get_args(ann) if a is not type(None)]
+        checks = [c for c in map(_numeric_check, members) if c]
+        if not checks or any(_admits_text(a) for a in members):
+            return None
+
+        def union(value: Any) -> str | None:
+            whys = [c(value) for c in checks]
+            return None if None in whys else whys[0]
+        return union
+    return None
+
+
+def _admits_text(ann: Any) -> bool:
+    """Whether annotation ``ann`` may take a bool or a string (no bool/str check then)."""
+    origin = get_origin(ann)
+    if origin is Annotated:
+        return _admits_text(get_args(ann)[0])
+    if origin in (Union, types.UnionType):
+        return any(_admits_text(a) for a in get_args(ann))
+    if ann in (int, float, type(None)) or origin in (list, tuple, dict):
+        return False
+    return not (isinstance(ann, type) and issubclass(ann, BaseModel))
+
+
+_NUMERIC_CHECKS: dict[type, dict[str, Callable[[Any], str | None]]] = {}
+
+
+class Strict(BaseModel):
+    """Base for all spec models: unknown keys are errors, values re-validated on copy.
+
+    Numbers are strict: floats must be finite (NaN and infinity, which Python's json
+    module accepts, are rejected), and a bool or a string is never coerced to a number
+    (``strict_number`` errors name the field in ``ctx``).
+    """
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_coercion_to_numbers(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        if cls not in _NUMERIC_CHECKS:
+            _NUMERIC_CHECKS[cls] = {name: check for name, field in cls.model_fields.items()
+                                    if (check := _numeric_check(field.annotation))}
+        for name, check in _NUMERIC_CHECKS[cls].items():
+            if name in data and (why := check(data[name])):
+                raise PydanticCustomError("strict_number", "{why}",
+                                          {"field": name, "why": why, "value": data[name]})
+        return data
 
 
 def _check_affine(m: Matrix4) -> Matrix4:
@@ -63,6 +166,8 @@ def _check_affine(m: Matrix4) -> Matrix4:
         raise ValueError("must be a 4x4 row-major matrix")
     if not np.all(np.isfinite(a)):
         raise ValueError("has non-finite entries")
+    if np.abs(a).max() > 1e6:
+        raise ValueError("has entries above 1e6 (metres)")
     if not np.allclose(a[3], [0, 0, 0, 1]):
         raise ValueError("last row must be [0, 0, 0, 1] (affine transform)")
     lin = a[:3, :3]
@@ -76,12 +181,12 @@ class RigSpec(Strict):
 
     width: int = Field(gt=0, le=16384)
     height: int = Field(gt=0, le=16384)
-    fx: float = Field(gt=0)
-    fy: float = Field(gt=0)
-    cx: float
-    cy: float
-    baseline: float = Field(gt=0, description="metres, > 0")
-    doffs: float = 0.0
+    fx: float = Field(gt=0, le=1e6)
+    fy: float = Field(gt=0, le=1e6)
+    cx: Pixels
+    cy: Pixels
+    baseline: float = Field(gt=0, le=1e3, description="metres, > 0")
+    doffs: Pixels = 0.0
     to_world: Matrix4 = Field(default_factory=lambda: [r[:] for r in IDENTITY4])
 
     @field_validator("to_world")
@@ -93,6 +198,13 @@ class RigSpec(Strict):
             raise ValueError("camera pose must be a rigid transform (rotation + translation)")
         return m
 
+    @model_validator(mode="after")
+    def _image_size(self) -> RigSpec:
+        if self.width * self.height > MAX_PIXELS:
+            raise ValueError(f"width * height = {self.width * self.height} is above "
+                             f"{MAX_PIXELS} pixels")
+        return self
+
 
 class NoiseTexture(Strict):
     """Multi-octave value noise modulating the base colour.
@@ -103,7 +215,7 @@ class NoiseTexture(Strict):
 
     type: Literal["noise"]
     scale: float = Field(gt=0, le=1)
-    seed: int = 0
+    seed: Seed = 0
     octaves: int = Field(default=4, ge=1, le=8)
     amplitude: Unit = 0.6
     resolution: int = Field(default=512, ge=8, le=8192)
@@ -134,7 +246,7 @@ class WoodTexture(Strict):
 
     type: Literal["wood"]
     scale: float = Field(gt=0, le=1)
-    seed: int = 0
+    seed: Seed = 0
     turbulence: Unit = 0.3
     color2: RGB = Field(default_factory=lambda: [0.35, 0.2, 0.08])
     resolution: int = Field(default=512, ge=8, le=8192)
@@ -145,7 +257,7 @@ class MarbleTexture(Strict):
 
     type: Literal["marble"]
     scale: float = Field(gt=0, le=1)
-    seed: int = 0
+    seed: Seed = 0
     turbulence: float = Field(default=4.0, ge=0, le=20)
     color2: RGB = Field(default_factory=lambda: [0.25, 0.25, 0.28])
     resolution: int = Field(default=512, ge=8, le=8192)
@@ -258,15 +370,14 @@ class ConstantLight(Strict):
     """Uniform environment radiance (scalar grey or RGB)."""
 
     type: Literal["constant"]
-    radiance: float | RGB = 1.0
+    radiance: Power = 1.0
 
 
 class SunSkyLight(Strict):
     """Hosek-Wilkie sun and sky; ``sun_direction`` points towards the sun (world frame)."""
 
     type: Literal["sunsky"]
-    sun_direction: Annotated[list[float], Field(min_length=3, max_length=3)] = Field(
-        default_factory=lambda: [0.3, -1.0, 0.4])
+    sun_direction: Direction = Field(default_factory=lambda: [0.3, -1.0, 0.4])
     turbidity: float = Field(default=3.0, ge=1.0, le=10.0)
     albedo: Unit = 0.3
     sun_scale: float = Field(default=1.0, ge=0)
@@ -278,7 +389,7 @@ class PointLight(Strict):
 
     type: Literal["point"]
     position: Annotated[list[float], Field(min_length=3, max_length=3)]
-    intensity: float | RGB = 10.0
+    intensity: Power = 10.0
 
 
 class SpotLight(Strict):
@@ -287,9 +398,14 @@ class SpotLight(Strict):
     type: Literal["spot"]
     position: Annotated[list[float], Field(min_length=3, max_length=3)]
     target: Annotated[list[float], Field(min_length=3, max_length=3)]
-    intensity: float | RGB = 10.0
+    intensity: Power = 10.0
     cutoff_angle: float = Field(default=30.0, gt=0, lt=90)
     beam_width: float = Field(default=25.0, gt=0, lt=90)
+
+    @model_validator(mode="after")
+    def _aimed(self) -> SpotLight:
+        _nonzero(np.subtract(self.target, self.position))
+        return self
 
 
 class AreaLight(Strict):
@@ -300,7 +416,7 @@ class AreaLight(Strict):
 
     type: Literal["area"]
     to_world: Matrix4
-    radiance: float | RGB = 5.0
+    radiance: Power = 5.0
 
     @field_validator("to_world")
     @classmethod
@@ -359,7 +475,7 @@ class RenderSpec(Strict):
 
     spp: int = Field(default=64, ge=1, le=65536)
     max_depth: int = Field(default=8, ge=1, le=64)
-    seed: int = Field(default=0, ge=0)
+    seed: Seed = 0
 
 
 class SceneSpec(Strict):
@@ -372,8 +488,7 @@ class SceneSpec(Strict):
     fog: FogSpec | None = None
     sensor: SensorPair = Field(default_factory=SensorPair)
     #: World "up" (for the sky model); the default suits worlds in OpenCV axes (y down).
-    world_up: Annotated[list[float], Field(min_length=3, max_length=3)] = Field(
-        default_factory=lambda: [0.0, -1.0, 0.0])
+    world_up: Direction = Field(default_factory=lambda: [0.0, -1.0, 0.0])
 
     @model_validator(mode="after")
     def _unique_names(self) -> SceneSpec:
@@ -409,6 +524,8 @@ class SceneSpec(Strict):
             return cls.model_validate(data, context={"base_dir": base_dir})
         except ValidationError as exc:
             raise SpecError(format_validation_error(exc, source)) from None
+        except RecursionError:
+            raise SpecError(f"{source}: nested too deeply") from None
 
     @classmethod
     def load(cls, path: Path | str) -> SceneSpec:
@@ -418,17 +535,24 @@ class SceneSpec(Strict):
 
 
 def read_structured(path: Path) -> Any:
-    """Parse a JSON (``.json``) or YAML file, raising :class:`SpecError` on any problem."""
+    """Parse a JSON (``.json``) or YAML file, raising :class:`SpecError` on any problem:
+    unreadable, not UTF-8, not valid JSON/YAML, or nested too deeply to parse."""
     if not path.is_file():
         raise SpecError(f"{path}: file not found")
-    text = path.read_text()
+    kind = "JSON" if path.suffix.lower() == ".json" else "YAML"
     try:
-        if path.suffix.lower() == ".json":
-            return json.loads(text)
-        return yaml.safe_load(text)
+        text = path.read_bytes().decode("utf-8")
+        return json.loads(text) if kind == "JSON" else yaml.safe_load(text)
+    except OSError as exc:
+        raise SpecError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise SpecError(f"{path}: not a UTF-8 text file (byte {exc.start}: "
+                        f"{exc.reason})") from None
     except (json.JSONDecodeError, yaml.YAMLError) as exc:
         line = str(exc).splitlines()[0]
-        raise SpecError(f"{path}: not valid {path.suffix.lstrip('.').upper()}: {line}") from None
+        raise SpecError(f"{path}: not valid {kind}: {line}") from None
+    except RecursionError:
+        raise SpecError(f"{path}: not valid {kind}: nested too deeply") from None
 
 
 def resolve_path(path: str, base_dir: Path | str | None) -> Path:
@@ -437,28 +561,52 @@ def resolve_path(path: str, base_dir: Path | str | None) -> Path:
     return p if p.is_absolute() or base_dir is None else Path(base_dir) / p
 
 
-def format_validation_error(exc: ValidationError, source: str) -> str:
-    """One line: the first error's field path (``objects[0].material.x``) and reason."""
-    errors = exc.errors()
-    first = errors[0]
+def _field_path(error: Any) -> str:
+    """``objects[0].material.x`` of one pydantic error (tags and union members left out)."""
     loc = ""
-    for part in first["loc"]:
+    for part in (*error["loc"], *([error["ctx"]["field"]]
+                                   if error["type"] == "strict_number" else [])):
         if isinstance(part, int):
             loc += f"[{part}]"
         elif part in ("rectangle", "cube", "sphere", "cylinder", "disk", "mesh",
                       "constant", "sunsky", "point", "spot", "area", *TEXTURE_TYPES):
             continue  # discriminator tag, not a field
+        elif part in ("int", "float", "str", "bool", "list", "tuple") or "[" in part or "-" in part:
+            continue  # union member, e.g. 'constrained-float' or 'list[constrained-float]'
         else:
             loc += f".{part}" if loc else str(part)
+    return loc
+
+
+def _short_repr(value: Any) -> str:
+    try:
+        got = repr(value)
+    except RecursionError:
+        return "a value nested too deeply"
+    return got if len(got) <= 60 else got[:57] + "..."
+
+
+def format_validation_error(exc: ValidationError, source: str) -> str:
+    """One line: the first error's field path (``objects[0].material.x``) and reason.
+
+    Of a union's per-member errors at that path (``radiance``: a number or an RGB list),
+    the first that is not a type mismatch is the one shown.
+    """
+    errors = exc.errors()
+    paths = [_field_path(e) for e in errors]
+    first = next((e for e, p in zip(errors, paths, strict=True)
+                  if p == paths[0] and not e["type"].endswith("_type")), errors[0])
     kind = first["type"]
     if kind == "extra_forbidden":
         why = "unknown key"
     elif kind == "missing":
         why = "required key missing"
+    elif kind == "strict_number":
+        why = f"{first['ctx']['why']} (got {_short_repr(first['ctx']['value'])})"
     else:
         why = first["msg"].removeprefix("Value error, ")
         if "input" in first and kind not in ("union_tag_invalid",):
-            got = repr(first["input"])
-            why += f" (got {got if len(got) <= 60 else got[:57] + '...'})"
-    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
-    return f"{source}: {loc or '<root>'}: {why}{more}"
+            why += f" (got {_short_repr(first['input'])})"
+    others = len(set(paths) - {paths[0]})
+    more = f" (and {others} more)" if others else ""
+    return f"{source}: {paths[0] or '<root>'}: {why}{more}"

@@ -1,0 +1,62 @@
+"""Output paths checked before any work: a bad ``--out`` fails fast, nothing written.
+
+Every command that writes checks its output first, before a scene is built or a ray
+traced: the nearest existing ancestor must be a writable folder (not a regular file),
+and the output itself must not be a regular file where a folder is needed, nor an
+existing folder where a new one is required. Errors are :class:`SpecError` lines naming
+the path.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from scenes.errors import SpecError
+
+FORCE_HINT = " (use --force to replace it)"
+
+
+def _writable_ancestor(path: Path, what: str) -> None:
+    """Raise unless the nearest existing ancestor of ``path`` is a writable folder."""
+    parent = path.parent
+    while not os.path.lexists(parent) and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise SpecError(f"{path}: cannot create the {what}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise SpecError(f"{path}: cannot create the {what}: {parent} is not writable")
+
+
+def check_output_folder(path: Path | str, overwrite: bool = False, resumable: bool = False,
+                        exists_hint: str = FORCE_HINT) -> Path:
+    """Check that folder ``path`` can be written; returns it as a :class:`Path`.
+
+    Args:
+        overwrite: an existing folder will be replaced (``render --force``).
+        resumable: an existing folder is reused and written into (datasets, run folders).
+        exists_hint: appended to the error for an existing folder that may not be reused.
+    """
+    path = Path(path)
+    if os.path.lexists(path):
+        if not path.is_dir():
+            raise SpecError(f"{path}: exists and is not a folder")
+        if not (overwrite or resumable):
+            raise SpecError(f"{path}: output folder exists{exists_hint}")
+        if not overwrite:  # written into, not replaced
+            if not os.access(path, os.W_OK | os.X_OK):
+                raise SpecError(f"{path}: output folder is not writable")
+            return path
+    _writable_ancestor(path, "folder")
+    return path
+
+
+def check_output_file(path: Path | str) -> Path:
+    """Check that file ``path`` can be (over)written; returns it as a :class:`Path`."""
+    path = Path(path)
+    if path.is_dir():
+        raise SpecError(f"{path}: is a folder, not a file")
+    if os.path.lexists(path) and not os.access(path, os.W_OK):
+        raise SpecError(f"{path}: file is not writable")
+    _writable_ancestor(path, "file")
+    return path
