@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from scenes.spec import MaterialSpec
+from scenes.spec import TEXTURE_TYPES, MaterialSpec
 
 
 def _colour(rng: np.random.Generator, lo: float = 0.1, hi: float = 0.9) -> list[float]:
@@ -22,8 +22,9 @@ def _seed(rng: np.random.Generator) -> int:
 
 
 def random_texture(rng: np.random.Generator, kind: str | None = None) -> dict:
-    """A random procedural texture dict (noise, checker, stripes, wood, marble, tiles)."""
-    kind = kind or str(rng.choice(["noise", "checker", "stripes", "wood", "marble", "tiles"]))
+    """A random procedural texture dict (noise, checker, stripes, wood, marble, tiles,
+    dead_leaves, color_noise, voronoi, warped), each with its own seed where seeded."""
+    kind = kind or str(rng.choice(list(TEXTURE_TYPES)))
     scale = float(rng.uniform(0.02, 0.15))
     color2 = _colour(rng, 0.0, 1.0)
     return {
@@ -36,6 +37,18 @@ def random_texture(rng: np.random.Generator, kind: str | None = None) -> dict:
         "marble": {"type": "marble", "scale": scale, "seed": _seed(rng)},
         "tiles": {"type": "tiles", "scale": scale, "aspect": float(rng.choice([1.0, 2.0])),
                   "offset": float(rng.choice([0.0, 0.5])), "color2": color2},
+        "dead_leaves": {"type": "dead_leaves", "seed": _seed(rng),
+                        "max_radius": float(rng.uniform(0.05, 0.25)),
+                        "jitter": float(rng.uniform(0.4, 0.9))},
+        "color_noise": {"type": "color_noise", "scale": scale * 2, "seed": _seed(rng),
+                        "octaves": int(rng.integers(3, 7)),
+                        "amplitude": float(rng.uniform(0.4, 0.9))},
+        "voronoi": {"type": "voronoi", "scale": scale, "seed": _seed(rng),
+                    "jitter": float(rng.uniform(0.3, 0.9)),
+                    "edge": float(rng.uniform(0.0, 0.01)), "color2": color2},
+        "warped": {"type": "warped", "pattern": str(rng.choice(["stripes", "grid"])),
+                   "scale": scale, "angle": float(rng.uniform(0, 180)),
+                   "warp": float(rng.uniform(0.01, 0.1)), "seed": _seed(rng), "color2": color2},
     }[kind]
 
 

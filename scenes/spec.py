@@ -278,9 +278,60 @@ class TilesTexture(Strict):
     resolution: int = Field(default=512, ge=8, le=8192)
 
 
-TEXTURE_TYPES = ("noise", "checker", "stripes", "wood", "marble", "tiles")
+class DeadLeavesTexture(Strict):
+    """Dead-leaves occlusion model: discs of radius ``r`` in [``min_radius``, ``max_radius``]
+    (UV) with density ~ r^-3 (scale invariant, 1/f-like spectrum) dropped front to back
+    until the image is covered; each disc is ``base_color`` times a random factor per
+    channel in ``1 +- jitter``."""
+
+    type: Literal["dead_leaves"]
+    min_radius: float = Field(default=0.008, gt=0, le=0.5)
+    max_radius: float = Field(default=0.15, gt=0, le=1)
+    seed: Seed = 0
+    jitter: Unit = 0.7
+    resolution: int = Field(default=512, ge=8, le=8192)
+
+
+class ColorNoiseTexture(NoiseTexture):
+    """Multi-scale coloured value noise: :class:`NoiseTexture`'s fields, but each channel
+    its own octaves, modulating the base colour by ``1 +- amplitude`` per channel."""
+
+    type: Literal["color_noise"]
+
+
+class VoronoiTexture(Strict):
+    """Cellular (Voronoi) pattern: random sites about ``scale`` (UV) apart, each cell the
+    base colour times a random factor per channel in ``1 +- jitter``, cell borders of
+    width ``edge`` (UV) in ``color2``."""
+
+    type: Literal["voronoi"]
+    scale: float = Field(gt=0, le=1)
+    seed: Seed = 0
+    jitter: Unit = 0.6
+    edge: float = Field(default=0.004, ge=0, le=0.2)
+    color2: RGB = Field(default_factory=lambda: [0.1, 0.1, 0.1])
+    resolution: int = Field(default=512, ge=8, le=8192)
+
+
+class WarpedTexture(Strict):
+    """Stripes or a grid of period ``scale`` (UV) at ``angle`` degrees, the UV coordinates
+    displaced by value noise of amplitude ``warp`` (UV); lines in ``color2``."""
+
+    type: Literal["warped"]
+    pattern: Literal["stripes", "grid"] = "stripes"
+    scale: float = Field(gt=0, le=1)
+    angle: float = 0.0
+    warp: float = Field(default=0.05, ge=0, le=1)
+    seed: Seed = 0
+    color2: RGB = Field(default_factory=lambda: [0.1, 0.1, 0.1])
+    resolution: int = Field(default=512, ge=8, le=8192)
+
+
+TEXTURE_TYPES = ("noise", "checker", "stripes", "wood", "marble", "tiles", "dead_leaves",
+                 "color_noise", "voronoi", "warped")
 Texture = Annotated[NoiseTexture | CheckerTexture | StripesTexture | WoodTexture | MarbleTexture
-                    | TilesTexture, Field(discriminator="type")]
+                    | TilesTexture | DeadLeavesTexture | ColorNoiseTexture | VoronoiTexture
+                    | WarpedTexture, Field(discriminator="type")]
 
 
 class MaterialSpec(Strict):
@@ -429,16 +480,27 @@ Light = Annotated[ConstantLight | SunSkyLight | PointLight | SpotLight | AreaLig
 
 
 class FogSpec(Strict):
-    """Homogeneous participating medium filling a ball around the rig.
+    """Homogeneous fog in a ball around the rig.
 
     ``density`` is the extinction coefficient sigma_t in 1/m (meteorological visibility
     is about 3 / density); ``albedo`` the single-scattering albedo; ``radius`` (m) the
-    fog ball around the left camera (light from the sky enters through its surface).
+    fog ball around the left camera. ``mode``:
+
+    * ``composite`` (default): the clear image J is rendered without the medium and
+      fogged with Koschmieder's law I = J t + A (1 - t), t the exact transmittance of the
+      ground truth, A the airlight (``airlight``, linear RGB, or when null measured from
+      the clear left render: ``albedo`` times the mean sky radiance, or the mean image
+      radiance where no sky is seen; see render/fog.py). Smooth and exact, no Monte
+      Carlo noise from the medium.
+    * ``volumetric``: the homogeneous participating medium path-traced (volpath), light
+      from the sky entering through the ball's surface; noisier at the same spp.
     """
 
     density: float = Field(gt=0, le=10)
     albedo: RGB = Field(default_factory=lambda: [0.9, 0.9, 0.9])
     radius: float = Field(default=60.0, gt=0)
+    mode: Literal["composite", "volumetric"] = "composite"
+    airlight: RGB | None = None
 
 
 class SensorSpec(Strict):
@@ -449,8 +511,19 @@ class SensorSpec(Strict):
     the Gaussian std in linear units; ``gain`` multiplies signal and noise after capture;
     ``vignetting`` in [0, 1] blends towards cos^4 falloff; ``jpeg_quality`` (1-95)
     applies JPEG compression artefacts when set.
+
+    ``metering`` ``auto`` meters the pair (render/exposure.py): the left view's linear
+    luminance is scaled so its geometric mean lands on ``metering_key`` times
+    2**``exposure_ev``, but never so far that more than ``metering_clip`` of its pixels
+    clip; ``exposure_bias_ev`` is applied after that cap (deliberate over- or
+    under-exposure, which may clip). ``off``: the radiance is scaled by 2**(exposure_ev
+    + exposure_bias_ev) and nothing else.
     """
 
+    metering: Literal["off", "auto"] = "off"
+    metering_key: float = Field(default=0.18, gt=0, le=1)
+    metering_clip: float = Field(default=0.005, ge=0, le=0.5)
+    exposure_bias_ev: float = Field(default=0.0, ge=-10, le=10)
     exposure_ev: float = Field(default=0.0, ge=-10, le=10)
     gain: float = Field(default=1.0, gt=0, le=64)
     white_balance: RGB = Field(default_factory=lambda: [1.0, 1.0, 1.0])
@@ -471,11 +544,14 @@ class SensorPair(Strict):
 
 
 class RenderSpec(Strict):
-    """Render settings: samples per pixel, path depth, integrator seed."""
+    """Render settings: samples per pixel, path depth, integrator seed, denoiser."""
 
     spp: int = Field(default=64, ge=1, le=65536)
     max_depth: int = Field(default=8, ge=1, le=64)
     seed: Seed = 0
+    #: Denoiser of each view's linear radiance before the sensor model: ``off``, or
+    #: ``oidn`` (Intel Open Image Denoise guided by albedo and normal; render.denoise).
+    denoise: Literal["off", "oidn"] = "off"
 
 
 class SceneSpec(Strict):

@@ -7,16 +7,24 @@ Values are linear reflectances in [0, 1] (base colour times the pattern), RGB fl
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from scenes.spec import (
     CheckerTexture,
+    ColorNoiseTexture,
+    DeadLeavesTexture,
     MarbleTexture,
     MaterialSpec,
     NoiseTexture,
     StripesTexture,
     TilesTexture,
+    VoronoiTexture,
+    WarpedTexture,
     WoodTexture,
 )
+
+#: Most discs a dead-leaves texture drops (the rest of the image keeps the base colour).
+MAX_LEAVES = 6000
 
 
 def value_noise(res: int, period: float, octaves: int, rng: np.random.Generator) -> np.ndarray:
@@ -57,9 +65,69 @@ def _blend(base: np.ndarray, other: np.ndarray, weight: np.ndarray) -> np.ndarra
     return base[None, None, :] * (1 - w) + other[None, None, :] * w
 
 
+def dead_leaves(tex: DeadLeavesTexture, base: np.ndarray) -> np.ndarray:
+    """(res, res, 3) dead-leaves image: discs with radius density ~ r^-3 on
+    [min_radius, max_radius] (inverse-CDF draws), painted front to back (a disc only
+    fills texels no earlier disc covered) until covered or :data:`MAX_LEAVES` discs."""
+    res, rng = tex.resolution, np.random.default_rng(tex.seed)
+    lo, hi = sorted((tex.min_radius * res, max(tex.max_radius, tex.min_radius) * res))
+    lo = max(lo, 0.5)
+    radii = (lo**-2 - rng.random(MAX_LEAVES) * (lo**-2 - hi**-2)) ** -0.5
+    centres = rng.uniform(0, res, (MAX_LEAVES, 2))
+    colours = base * (1.0 + tex.jitter * (2.0 * rng.random((MAX_LEAVES, 3)) - 1.0))
+    img = np.repeat(base[None, None, :], res * res, 0).reshape(res, res, 3).copy()
+    free = np.ones((res, res), bool)
+    for k, (r, (cx, cy)) in enumerate(zip(radii, centres, strict=True)):
+        if k % 256 == 0 and not free.any():
+            break
+        x0, x1 = max(0, int(cx - r)), min(res, int(cx + r) + 1)
+        y0, y1 = max(0, int(cy - r)), min(res, int(cy + r) + 1)
+        xs, ys = np.arange(x0, x1) + 0.5 - cx, np.arange(y0, y1) + 0.5 - cy
+        window = free[y0:y1, x0:x1]
+        hit = (ys[:, None] ** 2 + xs[None, :] ** 2 <= r * r) & window
+        img[y0:y1, x0:x1][hit] = colours[k]
+        window[hit] = False
+    return img
+
+
+def _rich_pattern(tex, base: np.ndarray) -> np.ndarray | None:
+    """Images of the dead-leaves, coloured-noise, Voronoi and warped kinds (else None)."""
+    res = tex.resolution
+    if isinstance(tex, DeadLeavesTexture):
+        return dead_leaves(tex, base)
+    if isinstance(tex, ColorNoiseTexture):
+        rng = np.random.default_rng(tex.seed)
+        n = np.stack([value_noise(res, tex.scale, tex.octaves, rng) for _ in range(3)], -1)
+        return base[None, None, :] * (1.0 + tex.amplitude * (2.0 * n - 1.0))
+    if not isinstance(tex, VoronoiTexture | WarpedTexture):
+        return None
+    u, v = _uv_grid(res)
+    other = np.asarray(tex.color2, dtype=np.float64)
+    if isinstance(tex, VoronoiTexture):
+        rng = np.random.default_rng(tex.seed)
+        sites = rng.random((max(2, round(1.0 / tex.scale**2)), 2))
+        dist, idx = cKDTree(sites).query(np.stack([u.ravel(), v.ravel()], 1), k=2)
+        colours = base * (1.0 + tex.jitter * (2.0 * rng.random((len(sites), 3)) - 1.0))
+        img = colours[idx[:, 0]].reshape(res, res, 3)
+        edge = ((dist[:, 1] - dist[:, 0]) < tex.edge).reshape(res, res, 1)
+        return np.where(edge, other[None, None, :], img)
+    if isinstance(tex, WarpedTexture):
+        rng = np.random.default_rng(tex.seed)
+        u = u + tex.warp * (2.0 * value_noise(res, 0.25, 3, rng) - 1.0)
+        v = v + tex.warp * (2.0 * value_noise(res, 0.25, 3, rng) - 1.0)
+        a = np.radians(tex.angle)
+        lines = ((u * np.cos(a) + v * np.sin(a)) / tex.scale) % 1.0 < 0.3
+        if tex.pattern == "grid":
+            lines |= ((v * np.cos(a) - u * np.sin(a)) / tex.scale) % 1.0 < 0.3
+        return _blend(base, other, lines.astype(float))
+    return None  # pragma: no cover
+
+
 def pattern_image(tex, base: np.ndarray) -> np.ndarray:
     """(res, res, 3) float64 image of a texture spec over base colour ``base`` (3,)."""
     res = tex.resolution
+    if (rich := _rich_pattern(tex, base)) is not None:
+        return rich
     if isinstance(tex, NoiseTexture):
         n = value_noise(res, tex.scale, tex.octaves, np.random.default_rng(tex.seed))
         return base[None, None, :] * (1.0 + tex.amplitude * (2.0 * n - 1.0))[..., None]

@@ -94,11 +94,31 @@ class WeatherProbs(Strict):
 
 
 class SensorRanges(Strict):
+    """Sensor draws per sample (docs/realism.md has the calibration against real pairs).
+
+    ``metering: auto`` meters each pair (render/exposure.py) at a key drawn from
+    ``key`` (``night_key`` at night), ``exposure_ev`` jitters around it within the
+    highlight cap; ``deliberate_exposure`` is the share of samples over- or under-exposed
+    on purpose by ``deliberate_ev`` stops (sign drawn), tagged ``exposure_bias_ev``.
+    ``noise`` is the share with shot and read noise at ``full_well`` / ``read_noise``
+    (calibrated to real cameras); ``heavy_noise`` the share drawn from the
+    ``heavy_full_well`` / ``heavy_read_noise`` tail instead (tagged ``heavy_noise``).
+    """
+
+    metering: Literal["auto", "off"] = "auto"
+    key: Range = Field(default_factory=lambda: Range(low=0.12, high=0.22))
+    night_key: Range = Field(default_factory=lambda: Range(low=0.04, high=0.08))
+    metering_clip: float = Field(default=0.005, ge=0, le=0.5)
     exposure_ev: Range = Field(default_factory=lambda: Range(low=-0.3, high=0.3))
+    deliberate_exposure: Prob = 0.04
+    deliberate_ev: Range = Field(default_factory=lambda: Range(low=1.0, high=2.5))
     white_balance_jitter: float = Field(default=0.05, ge=0, le=0.5)
-    noise: Prob = 0.5
-    full_well: Range = Field(default_factory=lambda: Range(low=500.0, high=5000.0))
-    read_noise: Range = Field(default_factory=lambda: Range(low=0.0, high=0.01))
+    noise: Prob = 1.0
+    full_well: Range = Field(default_factory=lambda: Range(low=8000.0, high=30000.0))
+    read_noise: Range = Field(default_factory=lambda: Range(low=0.0005, high=0.002))
+    heavy_noise: Prob = 0.05
+    heavy_full_well: Range = Field(default_factory=lambda: Range(low=500.0, high=5000.0))
+    heavy_read_noise: Range = Field(default_factory=lambda: Range(low=0.002, high=0.01))
     vignetting: Range = Field(default_factory=lambda: Range(low=0.0, high=0.3))
     left_right_asymmetry: Prob = 0.3
     jpeg: Prob = 0.0
@@ -113,8 +133,21 @@ class MaterialMix(Strict):
 
 
 class FlyingParams(Strict):
-    objects: Count = Field(default_factory=lambda: Range(low=6, high=12))
-    size: PositiveRange = Field(default_factory=lambda: Range(low=0.15, high=0.4))
+    """``flying`` draws (FlyingThings3D-like; docs/scenes.md).
+
+    ``objects``: count per scene (default 10-30). ``size``: each object's extent as a
+    fraction of the view width at its own depth, drawn log-uniform (default 0.05-0.8, so
+    projected sizes spread from small to most of the frame; capped at 45 % of the depth
+    span). ``depth``: object depths log-uniform over the depth interval of ``disparity``
+    (``log``) or uniform in disparity (``disparity``). ``outside``: object centres may lie
+    this fraction of the width / height beyond each image edge. ``thin_fraction``: share
+    of thin rods (the other shapes include thin shells and perforated plates).
+    """
+
+    objects: Count = Field(default_factory=lambda: Range(low=10, high=30))
+    size: PositiveRange = Field(default_factory=lambda: Range(low=0.05, high=0.8))
+    depth: Literal["log", "disparity"] = "log"
+    outside: float = Field(default=0.15, ge=0.0, le=1.0)
     thin_fraction: Prob = 0.1
 
 
@@ -141,6 +174,8 @@ class FamilyConfig(Strict):
     rig: RigRanges = Field(default_factory=RigRanges)
     disparity: Range = Field(default_factory=lambda: Range(low=2.0, high=64.0))
     spp: int = Field(default=32, ge=1, le=65536)
+    #: ``render.denoise`` of every sampled scene (docs/realism.md, "Denoising").
+    denoise: Literal["off", "oidn"] = "off"
     max_depth: int = Field(default=8, ge=1, le=64)
     materials: MaterialMix = Field(default_factory=MaterialMix)
     weather: WeatherProbs = Field(default_factory=WeatherProbs)
@@ -184,13 +219,12 @@ def depth_span(cfg: FamilyConfig) -> tuple[float, float, float, float]:
 
 
 def smallest_flying_object(cfg: FamilyConfig) -> float:
-    """Least object size (m) flying.py can draw: ``flying.size`` times 0.3 of the view
-    width at the usable far depth, ``width / fx * far = width * FAR_FRACTION * B /
-    (d_min + doffs)``, capped at 45 % of the depth span; smallest at the low ``fx``, ``B``."""
+    """Least object size (m) flying.py can draw: ``flying.size`` times the view width at
+    the object's depth, least at the near depth, ``width / fx * near = width * B /
+    (d_max + doffs)``, capped at 45 % of the depth span; smallest at the low ``fx``, ``B``."""
     _, _, near, far = depth_span(cfg)
-    view = cfg.rig.width * FAR_FRACTION * cfg.rig.baseline.low / (cfg.disparity.low
-                                                                    + cfg.rig.doffs)
-    return min(cfg.flying.size.low * view * 0.3, 0.45 * (far / FAR_FRACTION - near))
+    view = cfg.rig.width * cfg.rig.baseline.low / (cfg.disparity.high + cfg.rig.doffs)
+    return min(cfg.flying.size.low * view, 0.45 * (far / FAR_FRACTION - near))
 
 
 def load_family_config(path: Path | str) -> FamilyConfig:

@@ -1,7 +1,10 @@
 """``flying``: FlyingThings3D-like random objects in front of a textured backdrop.
 
 Disparity targeting: the backdrop stands at the far depth of the requested range and
-every object's bounding sphere lies between the near and far depths, inside the view.
+every object's bounding sphere lies between the near and far depths. Objects (10-30 by
+default) are drawn at log-uniform depths over the range, with log-uniform sizes relative
+to the view width at their depth; their centres may lie outside the frame
+(``flying.outside``), so many are cut by the image border.
 """
 
 from __future__ import annotations
@@ -18,9 +21,24 @@ from scenes.families.common import (
     target_depths,
     uniform,
 )
-from scenes.families.config import FAR_FRACTION, FamilyConfig
+from scenes.families.config import FAR_FRACTION, FamilyConfig, Range
 from scenes.material_library import matte_plastic
-from scenes.placement import frustum_point, half_extent_at, pose, random_rotation
+from scenes.placement import DepthRange, frustum_point, half_extent_at, pose, random_rotation
+from scenes.spec import RigSpec
+
+
+def log_uniform(r: Range, rng: np.random.Generator) -> float:
+    """A draw whose logarithm is uniform over ``[log r.low, log r.high]`` (``r.low > 0``)."""
+    return float(np.exp(rng.uniform(np.log(r.low), np.log(r.high))))
+
+
+def object_depth(cfg: FamilyConfig, rig: RigSpec, depths: DepthRange,
+                 rng: np.random.Generator) -> float:
+    """Camera-z of an object: log-uniform over ``depths`` (``flying.depth: log``) or at a
+    disparity uniform over ``cfg.disparity`` (``flying.depth: disparity``)."""
+    if cfg.flying.depth == "disparity":
+        return rig.fx * rig.baseline / (uniform(cfg.disparity, rng) + rig.doffs)
+    return log_uniform(Range(low=depths.near, high=depths.far), rng)
 
 
 def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[dict, dict]:
@@ -35,12 +53,15 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[dict, dict]:
                 "material": matte_plastic(rng, True).model_dump(mode="json")}]
     n = integer(cfg.flying.objects, rng)
     for k in range(n):
-        # size is a fraction of the far depth's view width, capped by the depth range
-        # (config.smallest_flying_object keeps it >= MIN_OBJECT_SIZE)
-        size = uniform(cfg.flying.size, rng) * (x1 - x0) * 0.3
+        # depth log-uniform (or uniform in disparity) over the range; size a log-uniform
+        # fraction of the view width at that depth, capped by the depth range
+        # (config.smallest_flying_object keeps it >= MIN_OBJECT_SIZE); the bounding
+        # sphere (radius <= size) stays inside [near, far]
+        z = object_depth(cfg, rig, depths, rng)
+        size = log_uniform(cfg.flying.size, rng) * (x1 - x0) / far * z
         size = min(size, 0.45 * (depths.far - depths.near))
-        z = float(rng.uniform(depths.near + size, depths.far - size))
-        centre = frustum_point(rig, z, rng, margin=0.05)
+        z = float(np.clip(z, depths.near + size, depths.far - size))
+        centre = frustum_point(rig, z, rng, margin=-cfg.flying.outside)
         mat = material(cfg.materials, rng)
         if rng.random() < cfg.flying.thin_fraction:
             r, length = size * 0.02, size * 1.8
