@@ -17,6 +17,7 @@ CcConv = Literal["feature", "volume"]
 Combine = Literal["sum", "group"]
 MotifNorm = Literal["paper", "nodes"]
 LfePool = Literal["global", "local"]
+BackboneStop = Literal["first32", "last32"]
 
 
 @dataclass
@@ -24,14 +25,27 @@ class MoChaConfig:
     """Hyper-parameters and ablation switches of :class:`mocha.MoChaV2`.
 
     Feature network
-        backbone: timm model name used with ``features_only`` (default
-            ``tf_efficientnetv2_l``, the authors' choice; ``efficientnetv2_s``,
+        backbone: timm model name, optionally with timm's weight tag (default
+            ``tf_efficientnetv2_l``, the authors' choice; ``tf_efficientnetv2_l.in1k``
+            names the ImageNet-1k weights MoCha-Stereo V1 loads; ``efficientnetv2_s``,
             ``mobilenetv2_100`` or ``test_efficientnet`` are smaller).
-        backbone_weights: path of a local timm checkpoint (state dict of the full
-            classification model). ``None`` (default): random initialisation and a
-            trainable backbone. When given, the weights are loaded from that file (never
-            downloaded) and the backbone is frozen (``requires_grad=False``, batch-norm
+        backbone_weights: ``None`` (default): random initialisation and a trainable
+            backbone. ``"hub"``: timm's pretrained weights for ``backbone``, through
+            timm's own mechanism and cache (``timm.create_model(backbone,
+            pretrained=True)``: the Hugging Face hub cache ``HF_HUB_CACHE``, or
+            ``TORCH_HOME`` for weights timm fetches by URL; ``docs/model.md`` says how
+            to pre-fetch them for offline machines). Any other value: the path of a
+            local checkpoint of the full timm classification model, loaded by the same
+            timm loader (``pretrained_cfg_overlay=dict(file=path)``), never downloaded.
+            With weights the backbone is frozen (``requires_grad=False``, batch-norm
             statistics fixed), as the paper does with its ImageNet-pretrained backbone.
+        backbone_stop: which backbone stage gives the 1/32 feature. ``"first32"``
+            (default): the first stage at stride 32, as MoCha-Stereo V1 (the 384-channel
+            ``blocks[5]`` of ``tf_efficientnetv2_l``; the later stages are pruned, for
+            that backbone the 640-channel ``blocks[6]``, 40 M parameters).
+            ``"last32"``: the last one (timm's ``features_only`` default). Only
+            backbones built of block stages (EfficientNet, MobileNet) have a choice;
+            for other families both are timm's ``features_only`` features.
         feature_dims: channels of the U-Net decoder outputs at 1/4, 1/8, 1/16, 1/32.
             ``feature_dims[0]`` is ``Nc`` of the paper and must be a multiple of
             ``groups`` with at least two channels per group (a graph needs two nodes).
@@ -87,6 +101,7 @@ class MoChaConfig:
 
     backbone: str = "tf_efficientnetv2_l"
     backbone_weights: str | None = None
+    backbone_stop: BackboneStop = "first32"
     feature_dims: tuple[int, int, int, int] = (96, 128, 192, 256)
     context_dims: tuple[int, int, int] = (128, 128, 128)
     hidden_dims: tuple[int, int, int] = (128, 128, 128)
@@ -122,6 +137,7 @@ class MoChaConfig:
         choices = {
             "motif": MotifMode, "remp": RempMode, "cc_conv": CcConv,
             "combine": Combine, "motif_norm": MotifNorm, "lfe_pool": LfePool,
+            "backbone_stop": BackboneStop,
         }
         for name, kind in choices.items():
             allowed = kind.__args__

@@ -47,7 +47,8 @@ class MoChaV2(nn.Module):
     def __init__(self, config: MoChaConfig | None = None):
         super().__init__()
         cfg = self.config = config or MoChaConfig()
-        self.features = FeatureNetwork(cfg.backbone, cfg.feature_dims, cfg.backbone_weights)
+        self.features = FeatureNetwork(cfg.backbone, cfg.feature_dims, cfg.backbone_weights,
+                                       cfg.backbone_stop)
         self.context = ContextNetwork(cfg.hidden_dims, cfg.context_dims)
         self.context_gates = ContextGates(cfg.context_dims, cfg.hidden_dims)
         levels = cfg.max_disp // 4

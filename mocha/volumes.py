@@ -15,7 +15,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from mocha.layers import conv3d_bn_lrelu
+from mocha.layers import Conv3d, conv3d_bn_lrelu, fast_kernels
 from mocha.mcga import MotifCorrelationGraph
 
 
@@ -25,7 +25,31 @@ def groupwise_correlation(fl: torch.Tensor, fr: torch.Tensor, levels: int,
 
     fl, fr: ``(B, Nc, H, W)``. Returns ``(B, Ng, levels, H, W)`` with
     ``Cg[b, g, d, h, w] = mean_{c in group g} fl[b, c, h, w] * fr[b, c, h, w - d]``.
+
+    Computed as one batched matrix product per image row and group: with the right
+    features mirrored along the width and zero-padded on the right by ``levels - 1``
+    columns (``R[j] = fr[W - 1 - j]``), ``A = (fl / n)^T R`` ``(W, W + levels - 1)`` and
+    ``Cg[d, w] = A[w, W - 1 - w + d]``, a band of ``A`` read by one strided view (zero
+    where ``w - d < 0``: the padding). Under :func:`~mocha.layers.plain_kernels` it is
+    :func:`groupwise_correlation_plain` (one shifted product per disparity).
     """
+    if not fast_kernels():
+        return groupwise_correlation_plain(fl, fr, levels, groups)
+    b, nc, h, w = fl.shape
+    n = nc // groups
+    length = w + levels - 1
+    left = (fl / n).reshape(b, groups, n, h, w).permute(0, 1, 3, 4, 2)
+    right = F.pad(fr.flip(-1), (0, levels - 1)).reshape(b, groups, n, h, length)
+    prod = torch.matmul(left, right.transpose(2, 3)).contiguous()  # (B, Ng, H, W, length)
+    st = prod.stride()
+    band = prod.as_strided((b, groups, h, w, levels), (st[0], st[1], st[2], st[3] - 1, 1),
+                           prod.storage_offset() + w - 1)
+    return band.permute(0, 1, 4, 2, 3).contiguous()
+
+
+def groupwise_correlation_plain(fl: torch.Tensor, fr: torch.Tensor, levels: int,
+                                groups: int) -> torch.Tensor:
+    """:func:`groupwise_correlation` as written: one shifted product per disparity."""
     b, nc, h, w = fl.shape
     n = nc // groups
     slices = []
@@ -64,13 +88,31 @@ class MotifVolume(nn.Module):
         self.cc_conv, self.combine = cc_conv, combine
         if mcg is not None:
             chans = 1 if cc_conv == "feature" else groups
-            self.conv = nn.Conv3d(chans, chans, 3, 1, 1)
+            self.conv = Conv3d(chans, chans, 3, 1, 1)
         self.out_channels = 1 if mcg is not None and combine == "sum" else groups
 
     def _feature_conv(self, f: torch.Tensor) -> torch.Tensor:
+        """Eq. 4's 3DConv of each group of ``f`` ``(B, Nc, H, W)`` over (channel, row,
+        column), zero-padded.
+
+        Computed as a 2D convolution of each group's ``n = Nc/Ng`` channels with a
+        banded ``(n, n, 3, 3)`` kernel (output channel ``c`` takes input channels
+        ``c - 1, c, c + 1`` with the 3D kernel's three depth slices): the same sums,
+        on oneDNN instead of a one-channel 3D convolution (about 50 times faster on
+        the CPU). Under :func:`~mocha.layers.plain_kernels`: the 3D convolution.
+        """
         b, nc, h, w = f.shape
-        x = f.reshape(b * self.groups, 1, nc // self.groups, h, w)
-        return self.conv(x).reshape(b, nc, h, w)
+        n = nc // self.groups
+        if not fast_kernels():
+            x = f.reshape(b * self.groups, 1, n, h, w)
+            return F.conv3d(x, self.conv.weight, self.conv.bias, 1, 1).reshape(b, nc, h, w)
+        weight = self.conv.weight[0, 0]  # (depth, 3, 3)
+        shifts = torch.stack([torch.ones(n - abs(k - 1), dtype=f.dtype, device=f.device)
+                              .diag(k - 1) for k in range(3)])
+        band = torch.einsum("kij,kab->ijab", shifts, weight.to(f.dtype))
+        bias = self.conv.bias.to(f.dtype).expand(n)
+        x = f.reshape(b * self.groups, n, h, w)
+        return F.conv2d(x, band, bias, 1, 1).reshape(b, nc, h, w)
 
     def forward(self, fl: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
         fl, fr = fl.float(), fr.float()
@@ -134,7 +176,7 @@ class GeometryEncoding(nn.Module):
         self.fuse1 = conv3d_bn_lrelu(2 * v1, v1)
         self.att2_up = FeatureAttention(v2, feat_dims[2])
         self.att1_up = FeatureAttention(v1, feat_dims[1])
-        self.classifier = nn.Conv3d(v0, 1, 3, 1, 1)
+        self.classifier = Conv3d(v0, 1, 3, 1, 1)
 
     @staticmethod
     def _up(cin: int, cout: int) -> nn.Sequential:
@@ -180,6 +222,22 @@ def sample_1d(vol: torch.Tensor, pos: torch.Tensor) -> torch.Tensor:
     return out
 
 
+def sample_1d_padded(vol: torch.Tensor, pos: torch.Tensor) -> torch.Tensor:
+    """:func:`sample_1d` of ``vol[..., 1:-1]`` for a volume ``(N, C, L + 2)`` whose first
+    and last entries are zero: every index is clamped into the padded range, so an
+    outside neighbour reads a zero and no mask is needed; both neighbours come from one
+    gather and are blended by one ``lerp``. The same values as :func:`sample_1d` up to
+    float rounding."""
+    n, c, padded = vol.shape
+    k = pos.shape[1]
+    x0 = torch.floor(pos)
+    frac = (pos - x0).unsqueeze(1)
+    i0 = x0.long() + 1
+    idx = torch.cat((i0, i0 + 1), dim=1).clamp_(0, padded - 1)
+    both = vol.gather(2, idx.unsqueeze(1).expand(n, c, 2 * k))
+    return torch.lerp(both[..., :k], both[..., k:], frac)
+
+
 class CorrLookup:
     """Multi-level lookup (IGEV's combined geometry encoding volume), float32.
 
@@ -190,19 +248,40 @@ class CorrLookup:
     ``__call__(disp)`` with ``disp`` ``(B, 1, H, W)`` (1/4-res pixels) samples, for
     ``dx`` in ``-r..r``, the GEV at ``disp / 2^i + dx`` and the correlation at
     ``(w - disp) / 2^i + dx``, and returns ``(B, levels * (2r+1) * (C+1), H, W)``.
+
+    The levels are stored with one zero on each side of the sampled axis and sampled
+    by :func:`sample_1d_padded` (one gather, no masks); under
+    :func:`~mocha.layers.plain_kernels` by :func:`sample_1d` on the unpadded levels.
     """
 
     def __init__(self, gev: torch.Tensor, fl: torch.Tensor, fr: torch.Tensor,
                  levels: int, radius: int):
-        b, c, d, h, w = gev.shape
+        b, c, _, h, w = gev.shape
         self.shape, self.radius = (b, h, w), radius
-        geo = gev.float().permute(0, 3, 4, 1, 2).reshape(b * h * w, c, d)
+        self.padded = fast_kernels()
+        n = b * h * w
         corr = torch.einsum("bchw,bchv->bhwv", fl.float(), fr.float()) / fl.shape[1]
-        corr = corr.reshape(b * h * w, 1, w)
-        self.geo, self.corr = [geo], [corr]
+        self.geo = [self._store(gev.float().permute(0, 3, 4, 1, 2)).reshape(n, c, -1)]
+        self.corr = [self._store(corr).reshape(n, 1, -1)]
         for _ in range(levels - 1):
-            self.geo.append(F.avg_pool1d(self.geo[-1], 2, 2))
-            self.corr.append(F.avg_pool1d(self.corr[-1], 2, 2))
+            self.geo.append(self._store(F.avg_pool1d(self._level(self.geo[-1]), 2, 2)))
+            self.corr.append(self._store(F.avg_pool1d(self._level(self.corr[-1]), 2, 2)))
+        dev = gev.device
+        self.dx = torch.arange(-radius, radius + 1, device=dev, dtype=torch.float32)
+        self.x = torch.arange(w, device=dev, dtype=torch.float32).repeat(b * h).unsqueeze(1)
+
+    def _store(self, vol: torch.Tensor) -> torch.Tensor:
+        """A level as sampled (contiguous): with a zero on each side of its last axis
+        on the fast path."""
+        if not self.padded:
+            return vol.contiguous()
+        out = vol.new_zeros(*vol.shape[:-1], vol.shape[-1] + 2)
+        out[..., 1:-1] = vol
+        return out
+
+    def _level(self, vol: torch.Tensor) -> torch.Tensor:
+        """The stored level without its padding."""
+        return vol[..., 1:-1] if self.padded else vol
 
     @property
     def channels(self) -> int:
@@ -210,13 +289,11 @@ class CorrLookup:
 
     def __call__(self, disp: torch.Tensor) -> torch.Tensor:
         b, h, w = self.shape
-        r = self.radius
-        dx = torch.arange(-r, r + 1, device=disp.device, dtype=torch.float32)
+        sample = sample_1d_padded if self.padded else sample_1d
         d = disp.float().permute(0, 2, 3, 1).reshape(b * h * w, 1)
-        x = torch.arange(w, device=disp.device, dtype=torch.float32).repeat(b * h).unsqueeze(1)
         out = []
         for i, (geo, corr) in enumerate(zip(self.geo, self.corr, strict=True)):
-            out.append(sample_1d(geo, d / 2**i + dx))
-            out.append(sample_1d(corr, (x - d) / 2**i + dx))
+            out.append(sample(geo, d / 2**i + self.dx))
+            out.append(sample(corr, (self.x - d) / 2**i + self.dx))
         out = torch.cat(out, dim=1)
         return out.reshape(b, h, w, -1).permute(0, 3, 1, 2).contiguous()

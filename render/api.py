@@ -7,14 +7,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from render.corpus import Job, run_corpus
+from render.develop import develop
 from render.mitsuba_backend import MitsubaRenderer
 from render.mitsuba_env import choose_variant
 from render.paths import check_output_folder
 from render.sample import atomic_folder, write_sample_files
-from render.sensor import apply_sensor
 from scenes.errors import SpecError
 from scenes.families import load_family_config
 from scenes.spec import SceneSpec
@@ -68,17 +66,18 @@ def render_sample(spec: SceneSpec, out: Path, base_dir: Path | None = None,
     images_from = image_renderer(backend, spec, base_dir, renderer)
     t1 = time.perf_counter()
     linear = (images_from.render_view(0), images_from.render_view(1))
-    images = tuple(apply_sensor(linear[v], spec.sensor.view(v), renderer.rig.K(v),
-                                np.random.default_rng([spec.render.seed, v, 0x5E]))
-                   for v in (0, 1))
+    linear = tuple(images_from.denoised(v, x) for v, x in enumerate(linear))  # render.denoise
     t2 = time.perf_counter()
     truths = (renderer.truth(0), renderer.truth(1))
     t3 = time.perf_counter()
+    images, linear = develop(spec, renderer.rig, linear, truths)
+    t4 = time.perf_counter()
     atomic_folder(out, lambda tmp: write_sample_files(
         tmp, spec, renderer.rig, images, truths, linear if linear_exr else None),
         overwrite=overwrite)
-    t4 = time.perf_counter()
-    return RenderStats(choose_variant().variant, t1 - t0, t2 - t1, t3 - t2, t4 - t3)
+    t5 = time.perf_counter()
+    # developing (fog, exposure, sensor) counts with the images
+    return RenderStats(choose_variant().variant, t1 - t0, t2 - t1 + t4 - t3, t3 - t2, t5 - t4)
 
 
 def render_file(scene_path: Path, out: Path, spp: int | None = None, overwrite: bool = False,

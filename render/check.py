@@ -89,6 +89,11 @@ def check_sample(ds: Dataset, entry: dict) -> SampleCheck:
             res.problems.append(f"sha256 mismatch {name}")
     if res.problems:
         return res
+    return check_contents(folder, res)
+
+
+def check_contents(folder: Path, res: SampleCheck) -> SampleCheck:
+    """Shapes, dtypes and ground-truth QA of the files in sample ``folder``, into ``res``."""
     try:
         calib = json.loads((folder / "calib.json").read_text())
         size = (calib["height"], calib["width"])

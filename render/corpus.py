@@ -6,21 +6,31 @@ A job is one sample: ``Job(index, kind, payload)`` where ``kind`` is ``"family"`
 ``samples/NNNNNN`` (atomic folder) and return its manifest entry; only the driver
 appends manifest lines, so the manifest never holds a line for an unfinished sample.
 A failing job is retried once, then recorded as ``failed`` with its error; the job
-goes on and the counts say how many failed.
+goes on and the counts say how many failed. A pool worker that dies hard (SIGKILL, a
+segfault, the out-of-memory killer) counts as a failed attempt with the cause
+("worker died: signal SIGKILL"); it is replaced by a fresh process and the other
+workers carry on. Ray retries a task whose worker died itself (``max_retries``).
+
+Memory: after every sample a worker releases what the renderer keeps (``release_memory``:
+Dr.Jit's kernel and allocation caches, Python garbage, glibc's free heap), and a pool or
+Ray worker is replaced after ``SAMPLES_PER_WORKER`` samples as a backstop against native
+memory that cannot be released (docs/decisions.md, "worker memory").
 """
 
 from __future__ import annotations
 
+import ctypes
+import gc
 import os
 import shutil
+import signal
 import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from dataclasses import dataclass
-from multiprocessing import get_context
+from multiprocessing import connection, get_context
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +39,22 @@ from scenes.errors import SpecError
 
 #: Attempts per sample before it is recorded as failed.
 ATTEMPTS = 2
+#: Samples a pool (or Ray) worker renders before a fresh process replaces it.
+SAMPLES_PER_WORKER = 200
+#: Set to 1 to keep the renderer's caches between samples (bench/memory.py's "before").
+KEEP_CACHES_ENV = "MOCHA_SYNTH_KEEP_CACHES"
+#: Fault-injection hook for tests only: the worker about to render the sample whose
+#: index this variable holds kills its own process with SIGKILL (as the OOM killer
+#: would). In-process (``--workers 1``) that process is the driver.
+KILL_ENV = "MOCHA_SYNTH_TEST_KILL_SAMPLE"
+
+
+class JobError(Exception):
+    """A job's failure as its one-line error, sent from a worker to the driver."""
+
+
+class WorkerDied(Exception):
+    """The process rendering a job ended without a result."""
 
 
 @dataclass(frozen=True)
@@ -62,15 +88,37 @@ def render_job(root: str, job: Job, backend: str = "mitsuba") -> dict[str, Any]:
     from render.api import render_sample
 
     ds = Dataset(Path(root))
-    spec, extra = build_spec(job)
-    t0 = time.perf_counter()
-    render_sample(spec, ds.sample_dir(job.index), overwrite=True, backend=backend)
-    return ds.entry_for(job.index, {"seed": spec.render.seed, **extra, **job.extra,
-                                    "render_s": round(time.perf_counter() - t0, 3)})
+    try:
+        spec, extra = build_spec(job)
+        if os.environ.get(KILL_ENV) == str(job.index):
+            os.kill(os.getpid(), signal.SIGKILL)
+        t0 = time.perf_counter()
+        render_sample(spec, ds.sample_dir(job.index), overwrite=True, backend=backend)
+        return ds.entry_for(job.index, {"seed": spec.render.seed, **extra, **job.extra,
+                                        "render_s": round(time.perf_counter() - t0, 3)})
+    finally:
+        release_memory()
+
+
+def release_memory() -> None:
+    """Give back what a finished sample leaves in this process: Python garbage (the
+    scene's Mitsuba objects), Dr.Jit's compiled kernels (reloaded from its disk cache
+    when needed again) and allocation cache, and glibc's free heap pages."""
+    if os.environ.get(KEEP_CACHES_ENV) == "1":
+        return
+    gc.collect()
+    dr = sys.modules.get("drjit")
+    if dr is not None:
+        dr.flush_kernel_cache()
+        dr.flush_malloc_cache()
+    try:
+        ctypes.CDLL(None).malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc
+        pass
 
 
 def _error_line(exc: BaseException) -> str:
-    if isinstance(exc, SpecError):
+    if isinstance(exc, (SpecError, JobError, WorkerDied)):
         return str(exc)
     last = traceback.format_exception_only(type(exc), exc)[-1].strip()
     return last.splitlines()[0][:500]
@@ -100,14 +148,16 @@ class _Driver:
         self.counts = {"done": 0, "skipped": skipped, "failed": 0}
         self.attempts: dict[int, int] = {}
 
-    def finished(self, job: Job, entry: dict | None, exc: BaseException | None) -> bool:
-        """Record one attempt; True when the job needs another attempt."""
+    def finished(self, job: Job, entry: dict | None, exc: BaseException | None,
+                 final: bool = False) -> bool:
+        """Record one attempt; True when the job needs another attempt (never when
+        ``final``: the engine has retried already)."""
         if exc is None:
             self.ds.append(entry)
             self.counts["done"] += 1
         else:
             self.attempts[job.index] = self.attempts.get(job.index, 0) + 1
-            if self.attempts[job.index] < ATTEMPTS:
+            if self.attempts[job.index] < ATTEMPTS and not final:
                 return True
             self.ds.append({"id": sample_id(job.index), "index": job.index, "status": "failed",
                             "error": _error_line(exc), **job.extra})
@@ -135,29 +185,117 @@ def _spawnable_sys_path():
 
 def run_local(root: Path, jobs: list[Job], driver: _Driver, workers: int,
               backend: str) -> None:
-    """In-process (workers = 1) or a spawn-context process pool whose workers keep
-    their renderer imported between samples."""
-    if workers <= 1:
-        queue = list(jobs)
-        while queue:
-            job = queue.pop(0)
+    """In-process (workers = 1) or a pool of spawned worker processes (``run_pool``)."""
+    if workers > 1:
+        return run_pool(root, jobs, driver, workers, backend)
+    queue = list(jobs)
+    while queue:
+        job = queue.pop(0)
+        try:
+            entry, exc = render_job(str(root), job, backend), None
+        except Exception as e:
+            entry, exc = None, e
+        if driver.finished(job, entry, exc):
+            queue.insert(0, job)
+
+
+def _serve(conn, root: str, backend: str) -> None:
+    """A pool worker: render each job received until ``None`` (or the driver is gone)."""
+    try:
+        while (job := conn.recv()) is not None:
             try:
-                entry, exc = render_job(str(root), job, backend), None
+                out = (render_job(root, job, backend), None)
             except Exception as e:
-                entry, exc = None, e
-            if driver.finished(job, entry, exc):
-                queue.insert(0, job)
+                out = (None, JobError(_error_line(e)))
+            conn.send(out)
+    except (EOFError, BrokenPipeError, KeyboardInterrupt):
         return
-    with _spawnable_sys_path(), ProcessPoolExecutor(workers,
-                                                    mp_context=get_context("spawn")) as pool:
-        running = {pool.submit(render_job, str(root), j, backend): j for j in jobs}
-        while running:
-            done, _ = wait(running, return_when=FIRST_COMPLETED)
-            for fut in done:
-                job = running.pop(fut)
-                exc = fut.exception()
-                if driver.finished(job, None if exc else fut.result(), exc):
-                    running[pool.submit(render_job, str(root), job, backend)] = job
+
+
+class _Worker:
+    """One spawned process that renders the jobs sent to it, one at a time, and keeps
+    its renderer imported between them. The driver knows which job each one holds, so
+    a process that dies takes only its own job with it."""
+
+    def __init__(self, ctx, root: str, backend: str):
+        self.conn, child = ctx.Pipe()
+        with _spawnable_sys_path():
+            self.proc = ctx.Process(target=_serve, args=(child, root, backend))
+            self.proc.start()
+        child.close()
+        self.job: Job | None = None
+        self.served = 0
+
+    def send(self, job: Job) -> None:
+        self.job, self.served = job, self.served + 1
+        try:
+            self.conn.send(job)
+        except OSError:  # died while idle: its sentinel reports it
+            pass
+
+    def result(self) -> tuple[dict | None, BaseException] | None:
+        """``(entry, exc)`` of the job sent, or None when the process ended without one."""
+        try:
+            if self.conn.poll():
+                return self.conn.recv()
+        except (EOFError, OSError):
+            pass
+        return None
+
+    def death(self) -> WorkerDied:
+        self.proc.join()
+        code = self.proc.exitcode
+        if code is not None and code < 0:
+            return WorkerDied(f"worker died: signal {signal.Signals(-code).name}")
+        return WorkerDied(f"worker died: exit code {code}")
+
+    def stop(self, kill: bool = False) -> None:
+        if not kill:
+            try:
+                self.conn.send(None)
+            except OSError:
+                pass
+            self.proc.join(30)
+        if self.proc.is_alive():
+            self.proc.kill()
+            self.proc.join()
+        self.conn.close()
+
+
+def run_pool(root: Path, jobs: list[Job], driver: _Driver, workers: int,
+             backend: str) -> None:
+    """Spawned worker processes, each fed one job at a time. A worker that dies is
+    replaced (its job counts as a failed attempt with the cause), and so is one that
+    has rendered ``SAMPLES_PER_WORKER`` samples."""
+    ctx = get_context("spawn")
+    queue = list(jobs)
+    idle = [_Worker(ctx, str(root), backend) for _ in range(min(workers, len(queue)))]
+    busy: dict[Any, _Worker] = {}  # connection or process sentinel -> worker
+    try:
+        while queue or busy:
+            while queue and idle:
+                w = idle.pop()
+                w.send(queue.pop(0))
+                busy[w.conn] = busy[w.proc.sentinel] = w
+            for w in {id(busy[r]): busy[r] for r in connection.wait(list(busy))}.values():
+                del busy[w.conn], busy[w.proc.sentinel]
+                job, out = w.job, w.result()
+                if out is None:
+                    out, replace = (None, w.death()), True
+                else:
+                    replace = w.served >= SAMPLES_PER_WORKER
+                if replace:
+                    w.stop()
+                    w = _Worker(ctx, str(root), backend) if len(queue) > len(idle) else None
+                if driver.finished(job, *out):
+                    queue.insert(0, job)
+                    if w is None:
+                        w = _Worker(ctx, str(root), backend)
+                if w is not None:
+                    idle.append(w)
+    finally:
+        for w in {id(w): w for w in [*idle, *busy.values()]}.values():
+            w.stop(kill=bool(busy))
 
 
 def run_ray(root: Path, jobs: list[Job], driver: _Driver, address: str | None,
@@ -171,19 +309,28 @@ def run_ray(root: Path, jobs: list[Job], driver: _Driver, address: str | None,
                  include_dashboard=False, log_to_driver=False,
                  runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(
                      [str(Path(__file__).resolve().parents[1]),
-                      os.environ.get("PYTHONPATH", "")])}})
+                      os.environ.get("PYTHONPATH", "")]),
+                     **{k: os.environ[k] for k in (KEEP_CACHES_ENV, KILL_ENV)
+                        if k in os.environ}}})
     try:
-        task = ray.remote(max_retries=0)(render_job)
+        # Ray itself retries a task whose worker process died (system failures only);
+        # the driver retries exceptions. Workers are replaced after max_calls tasks.
+        task = ray.remote(max_retries=ATTEMPTS - 1, max_calls=SAMPLES_PER_WORKER)(render_job)
         running = {task.remote(str(root), j, backend): j for j in jobs}
         while running:
             done, _ = ray.wait(list(running), num_returns=1)
             for ref in done:
                 job = running.pop(ref)
+                final = False
                 try:
                     entry, exc = ray.get(ref), None
                 except ray.exceptions.RayTaskError as e:
                     entry, exc = None, e.cause if e.cause is not None else e
-                if driver.finished(job, entry, exc):
+                except ray.exceptions.RayError as e:  # worker or node died, after retries
+                    first = str(e).strip().splitlines()[0] if str(e).strip() else ""
+                    entry, exc, final = None, WorkerDied(
+                        f"worker died: {type(e).__name__}: {first}"[:500]), True
+                if driver.finished(job, entry, exc, final):
                     running[task.remote(str(root), job, backend)] = job
     finally:
         if started:

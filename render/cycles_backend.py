@@ -5,8 +5,11 @@
 still comes from the exact ray caster (``MitsubaRenderer(spec).truth(view)``). The scene
 mapping is in :mod:`render.cycles_scene`.
 
-Render settings: CPU, ``spp`` samples without adaptive sampling, denoising, clamping or
-glossy filtering; seed ``2 * render.seed + view`` (as Mitsuba, modulo 2^31 - 1); a one-pixel
+Render settings: CPU, ``spp`` samples without adaptive sampling, clamping or glossy
+filtering, and without denoising unless ``render.denoise`` is ``oidn``: then Cycles' own
+OpenImageDenoise (CPU, albedo and normal guides, accurate prefilter, high quality) denoises
+each view's Combined pass, as :func:`render.denoise.denoise` does for Mitsuba (not for the
+depth render); seed ``2 * render.seed + view`` (as Mitsuba, modulo 2^31 - 1); a one-pixel
 box pixel filter; path length: Mitsuba's ``max_depth`` counts the camera segment and the light
 segment, Cycles' ``max_bounces`` counts neither, so ``max_bounces = max_depth - 2``
 (at least 0); view transform "Standard", and the image is read as float from an
@@ -68,7 +71,12 @@ class CyclesRenderer:
         c = scene.cycles
         c.device = "CPU"
         c.use_adaptive_sampling = False
-        c.use_denoising = False
+        c.use_denoising = False  # per render: see _render
+        c.denoiser = "OPENIMAGEDENOISE"
+        c.denoising_input_passes = "RGB_ALBEDO_NORMAL"
+        c.denoising_prefilter = "ACCURATE"
+        c.denoising_quality = "HIGH"
+        c.denoising_use_gpu = False
         c.use_animated_seed = False
         c.sample_clamp_direct = c.sample_clamp_indirect = 0.0
         c.blur_glossy = 0.0
@@ -115,6 +123,7 @@ class CyclesRenderer:
         c.samples = samples
         c.seed = (2 * self.spec.render.seed + view) % (2**31 - 1)  # Blender takes an int32
         c.filter_width = filter_width
+        c.use_denoising = self.spec.render.denoise == "oidn" and not geometry_only
         bounces = c.max_bounces
         if geometry_only:
             c.max_bounces = 0
@@ -131,6 +140,11 @@ class CyclesRenderer:
         """(H, W, 3) float32 linear RGB radiance of view 0 (left) or 1 (right)."""
         ch = self._render(view, spp or self.spec.render.spp, 1.0, geometry_only=False)
         return np.stack([ch[f"{_LAYER}.Combined.{k}"] for k in "RGB"], -1).astype(np.float32)
+
+    def denoised(self, view: int, radiance: np.ndarray, spp: int | None = None) -> np.ndarray:
+        """``radiance`` as :meth:`render_view` returned it: Cycles applied ``render.denoise``
+        itself (its OpenImageDenoise, see the module docstring)."""
+        return radiance
 
     def depth_pass(self, view: int) -> np.ndarray:
         """(H, W) float32 camera-z depth in metres from Cycles' Z pass, +inf where no hit.

@@ -41,8 +41,10 @@ Lights:
                  radiance in W/m^2/sr) on the front (+z) side, black diffuse behind,
                  like Mitsuba's one-sided area emitter; visible to the camera and in
                  the Z pass, as in the ground truth
-Fog: a tessellated ball of ``fog.radius`` around the left camera holding a homogeneous
-volume with sigma_s = density * albedo and sigma_a = density * (1 - albedo).
+Fog (``fog.mode: volumetric`` only; composited fog is added to the clear render by
+render/fog.py for both backends): a tessellated ball of ``fog.radius`` around the left
+camera holding a homogeneous volume with sigma_s = density * albedo and
+sigma_a = density * (1 - albedo).
 """
 
 from __future__ import annotations
@@ -406,7 +408,7 @@ def build_scene(bpy, spec: SceneSpec, rig: StereoRig, base_dir: Path | None) -> 
     _world(bpy, scene, spec)
     _lights(bpy, scene, spec)
     fog = None
-    if spec.fog is not None:
+    if spec.fog is not None and spec.fog.mode == "volumetric":
         ball = primitive_mesh("sphere")
         centre = rig.to_world[:3, 3]
         fog = _mesh_object(bpy, scene, "fog", ball.vertices * spec.fog.radius + centre,

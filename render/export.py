@@ -26,7 +26,11 @@ loaders of RAFT-Stereo, IGEV-Stereo and torchvision). Sample ``NNNNNN`` keeps it
   (``disp1``, ``masks1``), as torchvision's ``Kitti2015Stereo`` reads ``disp_occ_1``
   (in real KITTI 2015 ``_1`` is the second frame's disparity in the left view).
 
-``test_fraction`` splits the ``sceneflow`` layout only; the other two export every
+* ``webdataset``: tar shards of ``shard_size`` samples and ``index.json`` (every file of
+  each sample unchanged; :mod:`render.shards`), streamed by ``format: shards``
+  (:mod:`train.datasets.shards`).
+
+``test_fraction`` splits the ``sceneflow`` layout only; the others export every
 sample as training data.
 """
 
@@ -43,9 +47,11 @@ from render.dataset import Dataset
 from render.io import read_pfm, read_png, write_kitti_disparity, write_pfm
 from render.masks import Mask, has
 from render.paths import check_output_folder
+from render.shards import export_shards
 from scenes.errors import SpecError
 
-LAYOUTS = ("sceneflow", "middlebury", "kitti")
+LAYOUTS = ("sceneflow", "middlebury", "kitti", "webdataset")
+PER_SAMPLE = ("sceneflow", "middlebury", "kitti")  # layouts written sample by sample
 DEFAULT_TEST_FRACTION = 0.1
 KITTI_MAX_DISPARITY = 255.99
 MIDDLEBURY_ALIASES = ("trainingH", "trainingQ")
@@ -116,11 +122,13 @@ def _kitti(src: Path, out: Path, name: str) -> None:
 
 
 def export_dataset(root: Path, layout: str, out: Path,
-                   test_fraction: float = DEFAULT_TEST_FRACTION) -> int:
+                   test_fraction: float = DEFAULT_TEST_FRACTION,
+                   shard_size: int | None = None) -> int:
     """Export every ``ok`` sample; returns how many. Refuses an existing ``out``.
 
     ``test_fraction``: the share of samples in SceneFlow's ``TEST`` split (``sceneflow``
-    only, module docstring).
+    only, module docstring). ``shard_size``: samples per shard (``webdataset`` only;
+    default :data:`render.shards.DEFAULT_SHARD_SIZE`).
     """
     check_output_folder(out, exists_hint="")
     if layout not in LAYOUTS:
@@ -136,7 +144,10 @@ def export_dataset(root: Path, layout: str, out: Path,
     tmp = out.with_name(f".{out.name}.tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     try:
-        for index, entry in sorted(finished.items()):
+        if layout == "webdataset":  # the shards and, last, their index
+            tmp.mkdir(parents=True)
+            export_shards(ds.root, tmp, shard_size)
+        for index, entry in sorted(finished.items()) if layout in PER_SAMPLE else ():
             src = ds.sample_dir(index)
             if layout == "sceneflow":
                 _sceneflow(src, tmp, entry["id"], "TEST" if index in test else "TRAIN")

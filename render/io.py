@@ -13,6 +13,7 @@ magnitude, which Middlebury sets to 1/255); we write -1.0.
 
 from __future__ import annotations
 
+import io
 import re
 from pathlib import Path
 
@@ -55,13 +56,18 @@ def read_png(path: Path) -> np.ndarray:
     path = Path(path)
     if not path.is_file():
         raise SpecError(f"{path}: image file not found")
+    return decode_png(path.read_bytes(), str(path))
+
+
+def decode_png(raw: bytes, where: str) -> np.ndarray:
+    """:func:`read_png` of a file's bytes (e.g. a tar shard member named ``where``)."""
     try:
-        with Image.open(path) as im:
+        with Image.open(io.BytesIO(raw)) as im:
             if im.mode.startswith("I"):
                 return np.asarray(im).astype(np.uint16)
             return np.asarray(im.convert("RGB") if im.mode in ("P", "RGBA", "LA") else im)
     except OSError as exc:
-        raise SpecError(f"{path}: not a readable image ({exc})") from None
+        raise SpecError(f"{where}: not a readable image ({exc})") from None
 
 
 def write_png_u16(path: Path, data: np.ndarray) -> None:
@@ -101,21 +107,25 @@ def read_pfm(path: Path) -> np.ndarray:
     path = Path(path)
     if not path.is_file():
         raise SpecError(f"{path}: PFM file not found")
-    raw = path.read_bytes()
+    return decode_pfm(path.read_bytes(), str(path))
+
+
+def decode_pfm(raw: bytes, where: str) -> np.ndarray:
+    """:func:`read_pfm` of a file's bytes (e.g. a tar shard member named ``where``)."""
     m = _PFM_HEADER.match(raw)
     if m is None:
-        raise SpecError(f"{path}: not a PFM file (bad header)")
+        raise SpecError(f"{where}: not a PFM file (bad header)")
     kind, w, h = m.group(1), int(m.group(2)), int(m.group(3))
     try:
         scale = float(m.group(4))
     except ValueError:
-        raise SpecError(f"{path}: not a PFM file (bad scale)") from None
+        raise SpecError(f"{where}: not a PFM file (bad scale)") from None
     channels = 3 if kind == b"PF" else 1
     dtype = "<f4" if scale < 0 else ">f4"
     count = w * h * channels
     body = raw[m.end():]
     if len(body) < 4 * count:
-        raise SpecError(f"{path}: truncated PFM ({len(body)} bytes for {w}x{h}x{channels})")
+        raise SpecError(f"{where}: truncated PFM ({len(body)} bytes for {w}x{h}x{channels})")
     data = np.frombuffer(body, dtype=dtype, count=count).astype(np.float32)
     shape = (h, w, 3) if channels == 3 else (h, w)
     return np.ascontiguousarray(data.reshape(shape)[::-1])

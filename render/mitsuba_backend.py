@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from render.denoise import denoise
 from render.mitsuba_env import mitsuba
 from render.mitsuba_scene import build_scene, surface_keys
 from render.raycast import RayCaster
@@ -40,7 +41,8 @@ class MitsubaRenderer:
             both = build_scene(spec, self.rig, base_dir, lambda o: True, sensors=(0, 1))
             self._render = {0: (both, 0), 1: (both, 1)}
         has_particles = any(_is_particle(o) for o in spec.objects)
-        if has_particles or spec.fog is not None or per_view:
+        volumetric = spec.fog is not None and spec.fog.mode == "volumetric"
+        if has_particles or volumetric or per_view:
             solid = build_scene(spec, self.rig, base_dir, lambda o: not _is_particle(o))
         else:
             solid = self._render[0][0]
@@ -53,6 +55,7 @@ class MitsubaRenderer:
                                     lights=False)
                 self.particles[v] = RayCaster(scene, keys)
         self.table = SurfaceTable.from_spec(spec)
+        self._aov_integrator = None  # built on first use (render_aovs)
 
     def render_view(self, view: int, spp: int | None = None) -> np.ndarray:
         """(H, W, 3) float32 linear RGB radiance of view 0 (left) or 1 (right)."""
@@ -61,6 +64,35 @@ class MitsubaRenderer:
         spp = spp or self.spec.render.spp
         img = mi.render(scene, sensor=sensor, spp=spp, seed=2 * self.spec.render.seed + view)
         return np.array(img, dtype=np.float32)[..., :3]
+
+    def render_aovs(self, view: int, spp: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(albedo, normal) of view 0/1 for the denoiser, each (H, W, 3) float32.
+
+        Mitsuba's ``aov`` integrator on its own (``albedo``: the first hit's diffuse
+        reflectance, 0 on the sky and on purely specular BSDFs; ``sh_normal``: its world
+        space shading normal, 0 on the sky), rendered with the radiance's sensor, spp and
+        seed, so its pixels average the same sub-pixel positions as the radiance. A
+        separate pass, not the ``aov`` integrator wrapping the path integrator: that
+        would trace every path twice (Mitsuba 3.5+ renders the inner integrator and the
+        AOV pass apart) and the radiance is bit-identical either way.
+        """
+        mi = mitsuba()
+        if self._aov_integrator is None:
+            self._aov_integrator = mi.load_dict({"type": "aov",
+                                                 "aovs": "albedo:albedo,nn:sh_normal"})
+        scene, sensor = self._render[view]
+        img = mi.render(scene, sensor=sensor, integrator=self._aov_integrator,
+                        spp=spp or self.spec.render.spp, seed=2 * self.spec.render.seed + view)
+        img = np.array(img, dtype=np.float32)
+        return img[..., 0:3], img[..., 3:6]
+
+    def denoised(self, view: int, radiance: np.ndarray, spp: int | None = None) -> np.ndarray:
+        """``radiance`` of ``view`` (from :meth:`render_view` with the same ``spp``) after
+        ``render.denoise``: unchanged for ``off``; for ``oidn``, :func:`render.denoise.denoise`
+        with this view's own AOVs."""
+        if self.spec.render.denoise == "off":
+            return radiance
+        return denoise(radiance, *self.render_aovs(view, spp))
 
     def truth(self, view: int) -> ViewTruth:
         return view_truth(self.caster, self.rig, view, self.table, self.particles[view],

@@ -199,8 +199,9 @@ def surface_keys(spec: SceneSpec) -> SurfaceKeys:
 
 
 def fog_medium(spec: SceneSpec):
-    """The homogeneous Mitsuba medium of ``spec.fog`` (None without fog)."""
-    if spec.fog is None:
+    """The homogeneous Mitsuba medium of ``spec.fog`` (None without fog, and for
+    ``fog.mode: composite``, whose fog render/fog.py adds to the clear render)."""
+    if spec.fog is None or spec.fog.mode != "volumetric":
         return None
     return mitsuba().load_dict({"type": "homogeneous", "sigma_t": spec.fog.density,
                                 "albedo": _spectrum(spec.fog.albedo)})

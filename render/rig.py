@@ -184,8 +184,13 @@ def read_calib_txt(path: Path) -> tuple[StereoRig, dict[str, float]]:
     path = Path(path)
     if not path.is_file():
         raise SpecError(f"{path}: calibration file not found")
+    return parse_calib_txt(path.read_text(), path)
+
+
+def parse_calib_txt(text: str, path: Path | str) -> tuple[StereoRig, dict[str, float]]:
+    """:func:`read_calib_txt` of a file's text (``path`` names it in errors)."""
     values: dict[str, str] = {}
-    for line in path.read_text().splitlines():
+    for line in text.splitlines():
         m = re.match(r"\s*(\w+)\s*=\s*(.*?)\s*$", line)
         if m:
             values[m.group(1)] = m.group(2)

@@ -1,4 +1,4 @@
-"""Writing one sample folder (DESIGN.md sample layout), atomically.
+"""Writing one sample folder (docs/architecture.md, "Sample folder"), atomically.
 
 Everything is written into a hidden temporary folder beside the target and renamed
 into place at the end, so an interrupted or failing job never leaves a half-written

@@ -1,11 +1,12 @@
 """Sensor model: linear radiance of one view -> 8-bit sRGB image as a camera records it.
 
 Order of operations (per view, deterministic from an explicit generator):
-exposure (x 2**ev) and white balance -> vignetting ((1 - v) + v cos^4 of the pixel's
-off-axis angle, from K) -> shot noise (Poisson in photo-electrons, ``full_well`` at 1.0)
--> gain -> read noise (Gaussian, linear units) -> clip to [0, 1] -> sRGB encoding and
-8-bit rounding -> optional JPEG round trip at ``jpeg_quality``. With the defaults the
-model is the identity before encoding.
+exposure (x 2**(ev + bias), or the pair's metered exposure of render/exposure.py) and
+white balance -> vignetting ((1 - v) + v cos^4 of the pixel's off-axis angle, from K)
+-> shot noise (Poisson in photo-electrons, ``full_well`` at 1.0) -> gain -> read noise
+(Gaussian, linear units) -> clip to [0, 1] -> sRGB encoding and 8-bit rounding ->
+optional JPEG round trip at ``jpeg_quality``. With the defaults the model is the
+identity before encoding.
 """
 
 from __future__ import annotations
@@ -29,10 +30,14 @@ def vignetting_factor(k: np.ndarray, width: int, height: int, strength: float) -
 
 
 def apply_sensor(linear: np.ndarray, sensor: SensorSpec, k: np.ndarray,
-                 rng: np.random.Generator) -> np.ndarray:
-    """(H, W, 3) linear radiance -> (H, W, 3) uint8 sRGB through ``sensor``."""
+                 rng: np.random.Generator, exposure: float | None = None) -> np.ndarray:
+    """(H, W, 3) linear radiance -> (H, W, 3) uint8 sRGB through ``sensor``; ``exposure``
+    (linear multiplier, :func:`render.exposure.pair_exposure`) replaces
+    ``2**(exposure_ev + exposure_bias_ev)`` when given."""
     h, w = linear.shape[:2]
-    x = np.asarray(linear, dtype=np.float64) * 2.0**sensor.exposure_ev
+    if exposure is None:
+        exposure = 2.0 ** (sensor.exposure_ev + sensor.exposure_bias_ev)
+    x = np.asarray(linear, dtype=np.float64) * exposure
     x = x * np.asarray(sensor.white_balance)[None, None, :]
     if sensor.vignetting > 0:
         x = x * vignetting_factor(k, w, h, sensor.vignetting)[..., None]

@@ -23,6 +23,11 @@ CAMERA_HEIGHT = 1.5
 WIRE_DEPTH = 5.0
 WIRE_WIDTHS_PX = (0.5, 1.0, 2.0, 4.0)
 FOG_DENSITIES = (0.0, 0.02, 0.05, 0.1, 0.2)
+#: Full-well capacities (photo-electrons at 1.0) of the ``noise`` sweep: a clean sensor,
+#: the families' calibrated range, then the heavy tail and beyond.
+NOISE_FULL_WELLS = (0.0, 20000.0, 2000.0, 500.0, 150.0)
+#: Deliberate exposure biases (stops, after metering) of the ``exposure`` sweep.
+EXPOSURE_BIASES_EV = (-3.0, -1.5, 0.0, 1.5, 3.0)
 
 
 @dataclass
@@ -176,8 +181,35 @@ def fog_sweep(rig: RigSpec, seed: int) -> list[StressCase]:
         rng = np.random.default_rng([seed, 6])
         extra = {"fog": weather.fog(density, radius=30.0)} if density > 0 else {}
         case = scene(rig, _street_base(rng), seed=seed, **extra)
-        case["render"]["max_depth"] = 32  # multiple scattering carries sky light into fog
         cases.append(StressCase(f"fog_{density:g}", case, {"fog_density": density}))
+    return cases
+
+
+def noise_sweep(rig: RigSpec, seed: int) -> list[StressCase]:
+    """The same metered scene through ever noisier sensors (shot noise at
+    :data:`NOISE_FULL_WELLS` electrons, read noise growing alike)."""
+    cases = []
+    for well in NOISE_FULL_WELLS:
+        rng = np.random.default_rng([seed, 10])
+        read = 0.0 if well == 0 else 20.0 / well
+        sensor = {"left": {"metering": "auto", "full_well": well, "read_noise": read}}
+        cases.append(StressCase(f"noise_{well:g}", scene(rig, _street_base(rng), seed=seed,
+                                                         sensor=sensor),
+                                {"full_well": well, "read_noise": read}))
+    return cases
+
+
+def exposure_sweep(rig: RigSpec, seed: int) -> list[StressCase]:
+    """The same metered scene deliberately under- and over-exposed
+    (:data:`EXPOSURE_BIASES_EV`, applied after the highlight cap: clipping on purpose)."""
+    cases = []
+    for bias in EXPOSURE_BIASES_EV:
+        rng = np.random.default_rng([seed, 11])
+        sensor = {"left": {"metering": "auto", "exposure_bias_ev": bias,
+                           "full_well": 20000.0, "read_noise": 0.001}}
+        cases.append(StressCase(f"exposure_{bias:+g}", scene(rig, _street_base(rng), seed=seed,
+                                                             sensor=sensor),
+                                {"exposure_bias_ev": bias}))
     return cases
 
 
@@ -226,7 +258,7 @@ def night(rig: RigSpec, seed: int) -> list[StressCase]:
 SUITES: dict[str, Callable[[RigSpec, int], list[StressCase]]] = {
     "reflective": reflective, "transparent": transparent, "thin": thin,
     "textureless": textureless, "repetitive": repetitive, "fog": fog_sweep, "rain": rain,
-    "snow": snow, "night": night,
+    "snow": snow, "night": night, "noise": noise_sweep, "exposure": exposure_sweep,
 }
 
 

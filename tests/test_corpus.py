@@ -1,4 +1,5 @@
-"""Corpus generation: kill and resume, failures, Ray vs local, check, export, preview."""
+"""Corpus generation: kill and resume, failures, worker deaths, Ray vs local, check,
+export, preview."""
 
 from __future__ import annotations
 
@@ -16,7 +17,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from render.corpus import Job, run_corpus
+from render import corpus
+from render.corpus import KILL_ENV, Job, run_corpus
 from render.dataset import Dataset
 from train.cli import _report
 
@@ -72,6 +74,15 @@ def assert_same_dataset(a: Path, b: Path) -> None:
     assert manifest_by_index(a) == manifest_by_index(b)
 
 
+def wall_scene(spp: int) -> dict:
+    """A tiny scene dict (24x18, one wall): for tests of the engines, not of images."""
+    return {"rig": {"width": 24, "height": 18, "fx": 20.0, "fy": 20.0, "cx": 12.0, "cy": 9.0,
+                    "baseline": 0.1},
+            "objects": [{"name": "wall", "shape": {"type": "rectangle"},
+                         "to_world": [[5, 0, 0, 0], [0, 5, 0, 0], [0, 0, 1, 3], [0, 0, 0, 1]]}],
+            "lights": [{"type": "constant"}], "render": {"spp": spp}}
+
+
 def test_sigkill_then_resume_equals_an_uninterrupted_run(config, reference, tmp_path):
     out = tmp_path / "ds"
     args = [sys.executable, "-m", "train.cli", "generate", str(config), "--out", str(out),
@@ -97,11 +108,7 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(config, reference, tmp_
 
 
 def test_a_failing_sample_is_recorded_and_the_others_finish(tmp_path):
-    good = {"rig": {"width": 24, "height": 18, "fx": 20.0, "fy": 20.0, "cx": 12.0, "cy": 9.0,
-                    "baseline": 0.1},
-            "objects": [{"name": "wall", "shape": {"type": "rectangle"},
-                         "to_world": [[5, 0, 0, 0], [0, 5, 0, 0], [0, 0, 1, 3], [0, 0, 0, 1]]}],
-            "lights": [{"type": "constant"}], "render": {"spp": 2}}
+    good = wall_scene(spp=2)
     (tmp_path / "bad.ply").write_bytes(b"ply\nformat ascii 1.0\nelement vertex 9\nend_header\n")
     bad = json.loads(json.dumps(good))
     bad["objects"].append({"name": "asset", "shape": {"type": "mesh",
@@ -116,6 +123,58 @@ def test_a_failing_sample_is_recorded_and_the_others_finish(tmp_path):
     assert _report(tmp_path / "ds", counts) == 1  # the CLI exits non-zero
     res = cli("check", tmp_path / "ds")
     assert res.returncode == 1 and "FAILED" in res.stdout
+
+
+def assert_killed_sample_recorded_then_rerun(config, reference, out: Path, *engine: str,
+                                             cause: str) -> None:
+    """Sample 2's worker SIGKILLs itself (every attempt): the run finishes with that
+    sample failed (``cause`` in its error), the others ok and identical to
+    ``reference``; a rerun renders it, and the corpus equals ``reference``."""
+    args = ("generate", config, "--out", out, "-n", N, "--seed", 7, "--workers", 2, *engine)
+    res = cli(*args, env={**os.environ, KILL_ENV: "2"})
+    assert res.returncode == 1, res.stderr  # the run finished, with a failed sample
+    assert "Traceback" not in res.stderr and "BrokenProcessPool" not in res.stderr
+    assert f"{N - 1} rendered, 0 already done, 1 failed" in res.stdout
+    status = {e["index"]: e for e in Dataset(out).read_manifest()}
+    assert status[2]["status"] == "failed" and cause in status[2]["error"], status[2]
+    assert all(status[i]["status"] == "ok" for i in range(N) if i != 2)
+    assert not (out / "samples" / "000002").exists()
+    ref_files = sample_files(reference)
+    for name, data in sample_files(out).items():
+        assert data == ref_files[name], name
+    res = cli(*args)
+    assert res.returncode == 0, res.stderr
+    assert f"1 rendered, {N - 1} already done, 0 failed" in res.stdout
+    assert_same_dataset(reference, out)  # the last line of index 2 is its ok line
+
+
+def test_a_killed_pool_worker_is_recorded_and_a_rerun_renders_it(config, reference, tmp_path):
+    assert_killed_sample_recorded_then_rerun(config, reference, tmp_path / "ds",
+                                             cause="worker died: signal SIGKILL")
+
+
+def test_pool_workers_are_replaced_after_a_bounded_number_of_samples(tmp_path, monkeypatch):
+    jobs = [Job(i, "spec", {"scene": wall_scene(spp=1)}, {}) for i in range(3)]
+    meta = {"kind": "test", "seed": 0, "config": {}}
+    assert run_corpus(tmp_path / "one", jobs, meta)["done"] == 3
+    started = []
+
+    class Counted(corpus._Worker):
+        def __init__(self, *a):
+            super().__init__(*a)
+            started.append(self.proc.pid)
+
+    monkeypatch.setattr(corpus, "SAMPLES_PER_WORKER", 1)
+    monkeypatch.setattr(corpus, "_Worker", Counted)
+    assert run_corpus(tmp_path / "two", jobs, meta, workers=2)["done"] == 3
+    assert len(started) == 3  # two at the start, one replacing the first to finish
+    assert sample_files(tmp_path / "one") == sample_files(tmp_path / "two")
+
+
+@pytest.mark.ray
+def test_a_killed_ray_worker_is_recorded_and_a_rerun_renders_it(config, reference, tmp_path):
+    assert_killed_sample_recorded_then_rerun(config, reference, tmp_path / "ray", "--engine",
+                                             "ray", cause="worker died: ")
 
 
 @pytest.mark.ray

@@ -1,5 +1,5 @@
 """``flying`` density and range (FlyingThings-like defaults): the new shape kinds are
-closed and thin-tagged where thin, and sampled scenes hold 10-30 objects spread over the
+closed and thin-tagged where thin, and sampled scenes hold 12-30 objects spread over the
 depth range, covering most of the image (ground truth only, 64x48)."""
 
 from __future__ import annotations
@@ -47,13 +47,13 @@ def small_flying():
 
 def test_defaults_are_flyingthings_like():
     cfg = small_flying()
-    assert (cfg.flying.objects.low, cfg.flying.objects.high) == (10, 30)
+    assert (cfg.flying.objects.low, cfg.flying.objects.high) == (12, 30)
     assert cfg.disparity.high >= 96 and cfg.flying.depth == "log"
     rel = []  # object depth as a fraction of [log near, log far]
     for index in range(4):
         spec, params = sample_scene(cfg, seed=5, index=index)
         shapes = [o for o in spec.objects if o.name != "backdrop"]
-        assert 10 <= params["objects"] == len(shapes) <= 30
+        assert 12 <= params["objects"] == len(shapes) <= 30
         depths = target_depths(cfg, spec.rig)
         for o in shapes:
             z = float(np.asarray(o.to_world)[2, 3])

@@ -1,7 +1,9 @@
 """The full MoCha-V2 network with a tiny timm backbone, on CPU, at small sizes."""
 
+import contextlib
 import dataclasses
 import json
+import math
 
 import pytest
 import timm
@@ -9,7 +11,9 @@ import torch
 import torch.nn.functional as F
 
 from mocha import MoChaConfig, MoChaV2
-from mocha.volumes import groupwise_correlation
+from mocha.layers import Conv3d, plain_kernels
+from mocha.mcga import MotifCorrelationGraph
+from mocha.volumes import CorrLookup, MotifVolume, groupwise_correlation
 
 TINY = MoChaConfig(
     backbone="test_efficientnet", feature_dims=(32, 16, 16, 16), context_dims=(16, 16, 16),
@@ -145,23 +149,169 @@ def test_loss_decreases_on_a_fixed_pair():
     assert losses[-1] < 0.8 * losses[0], losses
 
 
-def test_local_backbone_weights_are_loaded_and_frozen(tmp_path):
-    torch.manual_seed(1)
-    ref = timm.create_model("test_efficientnet", pretrained=False)
-    path = tmp_path / "test_efficientnet.pth"
-    torch.save(ref.state_dict(), path)
-    model = tiny(backbone_weights=str(path)).train()
+def assert_loaded_and_frozen(model: MoChaV2, reference: dict) -> None:
+    """The backbone holds ``reference``'s weights and is frozen as the paper freezes it:
+    the stem and every kept block get no gradient and keep their batch-norm statistics
+    (eval mode) while the decoder trains."""
     backbone = model.features.backbone
     for name, tensor in backbone.state_dict().items():
-        torch.testing.assert_close(tensor, ref.state_dict()[name])
+        torch.testing.assert_close(tensor, reference[name], rtol=0, atol=0)
     assert not any(p.requires_grad for p in backbone.parameters())
     assert not any(m.training for m in backbone.modules())  # frozen BN statistics
     assert model.features.up4.training
+    stats = {k: v.clone() for k, v in backbone.state_dict().items() if "running" in k}
     left, right = pair()
     d0, preds = model(left, right, iters=1)
     (d0.mean() + preds[-1].mean()).backward()
     assert all(p.grad is None for p in backbone.parameters())
     assert model.features.out4.weight.grad is not None
+    for k, v in stats.items():
+        torch.testing.assert_close(backbone.state_dict()[k], v, rtol=0, atol=0)
+
+
+def test_local_backbone_weights_are_loaded_and_frozen(tmp_path):
+    torch.manual_seed(1)
+    ref = timm.create_model("test_efficientnet", pretrained=False)
+    path = tmp_path / "test_efficientnet.pth"
+    torch.save(ref.state_dict(), path)
+    assert_loaded_and_frozen(tiny(backbone_weights=str(path)).train(), ref.state_dict())
+
+
+def test_hub_backbone_weights_come_from_timms_cache(tmp_path, monkeypatch):
+    """``backbone_weights="hub"`` is ``timm.create_model(name, pretrained=True)``: timm
+    resolves the Hugging Face hub id of the model's default weights and reads them from
+    the hub cache. The cache is laid out here as a pre-fetch leaves it
+    (``models--timm--<name>.<tag>/snapshots/<commit>/model.safetensors``), in offline
+    mode, as on a cluster without network."""
+    from huggingface_hub import constants
+    from safetensors.torch import save_file
+
+    torch.manual_seed(2)
+    ref = timm.create_model("test_efficientnet", pretrained=False)
+    repo = tmp_path / ("models--" + ref.pretrained_cfg["hf_hub_id"].replace("/", "--"))
+    commit = "0" * 40
+    (repo / "refs").mkdir(parents=True)
+    (repo / "refs" / "main").write_text(commit)
+    (repo / "snapshots" / commit).mkdir(parents=True)
+    save_file({k: v.contiguous() for k, v in ref.state_dict().items()},
+              repo / "snapshots" / commit / "model.safetensors")
+    monkeypatch.setattr(constants, "HF_HUB_CACHE", str(tmp_path))
+    monkeypatch.setattr(constants, "HF_HUB_OFFLINE", True)
+    assert_loaded_and_frozen(tiny(backbone_weights="hub").train(), ref.state_dict())
+
+
+def test_backbone_weights_errors_name_the_file(tmp_path):
+    with pytest.raises(FileNotFoundError, match=r"missing\.pth"):
+        tiny(backbone_weights=str(tmp_path / "missing.pth"))
+    wrong = tmp_path / "wrong.pth"  # another architecture's checkpoint: never a partial load
+    torch.save(timm.create_model("mobilenetv2_100").state_dict(), wrong)
+    with pytest.raises(RuntimeError):
+        tiny(backbone_weights=str(wrong))
+
+
+def test_backbone_stops_at_the_first_stride_32_stage():
+    """tf_efficientnetv2_l as MoCha-Stereo V1 uses it: blocks[0..5], the 1/32 feature
+    from the 384-channel stage; the 640-channel blocks[6] is not part of the model."""
+    from mocha.features import FeatureNetwork
+
+    model = MoChaV2()
+    assert len(model.features.backbone.blocks) == 6 and model.features.taps == [2, 3, 5, 6]
+    assert model.features.top[0].in_channels == 384
+    params = sum(p.numel() for p in model.parameters())
+    assert params <= 97.2e6, params  # at most MoCha-Stereo V1's 97.2 M
+    # mobilenetv2_100 has the same stage layout: "last32" keeps its last stage (320 ch)
+    first = FeatureNetwork("mobilenetv2_100", TINY.feature_dims)
+    last = FeatureNetwork("mobilenetv2_100", TINY.feature_dims, stop="last32")
+    assert (len(first.backbone.blocks), first.top[0].in_channels) == (6, 160)
+    assert (len(last.backbone.blocks), last.top[0].in_channels) == (7, 320)
+    with torch.no_grad():
+        feats = first.eval()(torch.zeros(1, 3, 64, 96))
+    assert [f.shape[-2:] for f in feats] == [(16, 24), (8, 12), (4, 6), (2, 3)]
+
+
+@pytest.mark.parametrize("changes", [{}, {"cc_conv": "volume", "combine": "group"},
+                                     {"motif": "none", "corr_levels": 3, "corr_radius": 2}])
+def test_fast_kernels_keep_outputs_and_gradients_on_a_fixed_seed(changes):
+    """The optimised kernels (group-wise correlation as a matrix product, banded motif
+    convolution, split 3D convolutions, padded lookup) give the outputs and gradients of
+    the same model with them switched off (``plain_kernels``), up to float rounding."""
+    left, right = pair(disp=5, seed=2)
+    calib = rotated_calib()
+    runs = []
+    for plain in (False, True):
+        model = tiny(**changes).train()
+        with plain_kernels() if plain else contextlib.nullcontext():
+            d0, preds = model(left, right, calib=calib, iters=3)
+            loss = d0.abs().mean() + sum((k + 1) * p.abs().mean() for k, p in enumerate(preds))
+            loss.backward()
+            with torch.no_grad():
+                out = model.eval()(left, right, calib=calib, iters=4)
+        grads = {n: p.grad for n, p in model.named_parameters() if p.grad is not None}
+        runs.append(([d0.detach(), *[p.detach() for p in preds], out], grads))
+    (fast, fast_grads), (ref, ref_grads) = runs
+    for a, b in zip(fast, ref, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-4)
+    assert fast_grads.keys() == ref_grads.keys()
+    # absolute floor: some gradients are zero analytically (the classifier bias, a
+    # constant shift under the disparity softmax) and hold float noise only
+    floor = 1e-5 * max(g.abs().max().item() for g in ref_grads.values())
+    for name, g in ref_grads.items():
+        torch.testing.assert_close(fast_grads[name], g, rtol=1e-3, atol=floor, msg=name)
+
+
+@pytest.mark.parametrize("stride,shape", [(1, (1, 3, 8, 5, 6)), (2, (1, 4, 8, 6, 4)),
+                                          (1, (1, 2, 7, 4, 4)), (1, (2, 3, 4, 4, 4))])
+def test_split_conv3d_is_the_3d_convolution(stride, shape):
+    """mocha.layers.Conv3d (a batch of one run as two depth halves) against
+    F.conv3d: values and gradients (odd output depth and batch 2 take the plain path)."""
+    torch.manual_seed(3)
+    conv = Conv3d(shape[1], 5, 3, stride, 1)
+    x = torch.randn(shape, requires_grad=True)
+    out = conv(x)
+    want = F.conv3d(x, conv.weight, conv.bias, stride, 1)
+    torch.testing.assert_close(out, want)
+    grad = torch.randn_like(want)
+    got = torch.autograd.grad(out, (x, conv.weight, conv.bias), grad)
+    ref = torch.autograd.grad(want, (x, conv.weight, conv.bias), grad)
+    for a, b in zip(got, ref, strict=True):  # weight gradients: sums over every position
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-4)
+
+
+def test_motif_feature_conv_is_the_3d_convolution():
+    """The banded 2D form of Eq. 4's 3DConv equals the 3x3x3 convolution over
+    (channel, row, column) of each group, zero-padded."""
+    torch.manual_seed(4)
+    volume = MotifVolume(4, 8, MotifCorrelationGraph(4))
+    f = torch.randn(2, 12, 5, 7, requires_grad=True)
+    out = volume._feature_conv(f)
+    want = F.conv3d(f.reshape(8, 1, 3, 5, 7), volume.conv.weight, volume.conv.bias, 1, 1)
+    torch.testing.assert_close(out, want.reshape(2, 12, 5, 7))
+    torch.testing.assert_close(torch.autograd.grad(out.square().sum(), f)[0],
+                               torch.autograd.grad(want.square().sum(), f)[0])
+
+
+def test_lookup_samples_linearly_with_zeros_outside():
+    """CorrLookup against a direct evaluation: linear interpolation along disparity of
+    the GEV (and along the width of the correlation), zero outside the volume, for
+    disparities inside, beyond and below the range."""
+    torch.manual_seed(5)
+    gev, fl, fr = torch.randn(1, 2, 8, 2, 6), torch.randn(1, 4, 2, 6), torch.randn(1, 4, 2, 6)
+    disp = torch.tensor([[[[0.0, 2.5, 7.75, 9.0, -1.5, 3.2], [6.9, 0.4, 12.0, 1.0, 5.5, -0.2]]]])
+    out = CorrLookup(gev, fl, fr, levels=1, radius=1)(disp)  # (1, 3 * (2 + 1), 2, 6)
+    corr = torch.einsum("chw,chv->hwv", fl[0], fr[0]) / 4
+
+    def lerp(values, pos):
+        i = math.floor(pos)
+        at = [values[j] if 0 <= j < len(values) else 0.0 for j in (i, i + 1)]
+        return at[0] * (1 - (pos - i)) + at[1] * (pos - i)
+
+    for h in range(2):
+        for w in range(6):
+            d = disp[0, 0, h, w].item()
+            want = [lerp(gev[0, c, :, h, w].tolist(), d + dx)
+                    for c in range(2) for dx in (-1, 0, 1)]
+            want += [lerp(corr[h, w].tolist(), w - d + dx) for dx in (-1, 0, 1)]
+            torch.testing.assert_close(out[0, :, h, w], torch.tensor(want))
 
 
 def test_cpu_bf16_autocast_gives_finite_float32():

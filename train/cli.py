@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 from scenes.errors import SpecError
-from train.formats import FORMATS
+from train.formats import FORMATS, STREAMED
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
@@ -71,9 +71,29 @@ def _cmd_stress(args: argparse.Namespace) -> int:
 def _cmd_generate(args: argparse.Namespace) -> int:
     from render.api import generate
 
-    return _report(args.out, _with_progress(f"generate {args.config.name}", lambda cb: generate(
-        args.config, args.out, args.n, args.seed, args.spp, args.workers, args.engine,
-        args.ray_address, args.backend, progress=cb)))
+    shards = None
+    if args.shards is not None:  # packed as samples finish, from the manifest
+        from render.shards import CorpusShards
+
+        shards = CorpusShards(args.out, args.shards, args.shard_size, args.n)
+    elif args.shard_size is not None:
+        raise SpecError("--shard-size: only with --shards")
+
+    def run(bar_update):
+        def progress(i: int, n: int) -> None:  # called after each manifest line
+            if shards is not None:
+                shards.update()
+            bar_update(i, n)
+
+        return generate(args.config, args.out, args.n, args.seed, args.spp, args.workers,
+                        args.engine, args.ray_address, args.backend, progress=progress)
+
+    counts = _with_progress(f"generate {args.config.name}", run)
+    if shards is not None:
+        index = shards.finish()
+        print(f"{args.shards}: {len(index['shards'])} shards, {index['samples']} samples"
+              + ("" if index["complete"] else " (incomplete: run again to finish)"))
+    return _report(args.out, counts)
 
 
 def _cmd_preview(args: argparse.Namespace) -> int:
@@ -89,10 +109,16 @@ def _cmd_check(args: argparse.Namespace) -> int:
     from rich.table import Table
 
     from render.check import check_dataset
+    from render.shards import check_shard_set, is_shard_set
 
-    checks, failed = check_dataset(args.dataset)
+    shards = is_shard_set(args.dataset)  # then L/R and warp are of each shard's 1st sample
+    if shards:
+        (checks, index), failed = check_shard_set(args.dataset), []
+    else:
+        checks, failed = check_dataset(args.dataset)
     table = Table(title=f"check {args.dataset}")
-    for col in ("sample", "status", "L/R consistent", "warp error (levels)", "problems"):
+    for col in ("shard" if shards else "sample", "status", "L/R consistent",
+                "warp error (levels)", "problems"):
         table.add_column(col)
     for c in checks:
         table.add_row(c.id, "ok" if c.ok else "BAD",
@@ -103,14 +129,21 @@ def _cmd_check(args: argparse.Namespace) -> int:
         table.add_row(f["id"], "FAILED", "-", "-", f.get("error", ""))
     Console(width=160).print(table)
     bad = sum(not c.ok for c in checks) + len(failed)
-    print(f"{len(checks)} samples checked, {bad} bad")
+    if shards:
+        print(f"{len(index['shards'])} shards checked ({index['samples']} samples, "
+              f"{'complete' if index['complete'] else 'incomplete'}), {bad} bad")
+    else:
+        print(f"{len(checks)} samples checked, {bad} bad")
     return 1 if bad else 0
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
     from render.export import export_dataset
 
-    count = export_dataset(args.dataset, args.layout, args.out, args.test_fraction)
+    if args.shard_size is not None and args.layout != "webdataset":
+        raise SpecError("--shard-size: only with --layout webdataset")
+    count = export_dataset(args.dataset, args.layout, args.out, args.test_fraction,
+                           args.shard_size)
     print(f"wrote {args.out}: {count} samples in the {args.layout} layout")
     return 0
 
@@ -139,7 +172,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     write_report({args.method: result}, args.out)
     b = result["benchmark"]
     value = "-" if b["value"] is None else f"{b['value']:.4f}"
-    print(f"{args.method} on {args.data} ({args.format}, {result['samples']} samples): "
+    print(f"{args.method} on {result['data']} ({args.format}, {result['samples']} samples): "
           f"{b['metric']} ({b['region']}) = {value}; tables in {args.out}/metrics.md")
     return 0
 
@@ -207,7 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("stress", help="render a stress-test suite as a dataset folder")
     p.add_argument("--suite", required=True, help="reflective, transparent, thin, textureless, "
-                   "repetitive, fog, rain, snow, night or all")
+                   "repetitive, fog, rain, snow, night, noise, exposure or all")
     p.add_argument("--out", type=Path, required=True, help="dataset folder (resumable)")
     p.add_argument("--width", type=_positive_int, default=320)
     p.add_argument("--height", type=_positive_int, default=240)
@@ -227,6 +260,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ray-address", help="an existing Ray cluster (default: start a local one)")
     p.add_argument("--backend", choices=("mitsuba", "cycles"), default="mitsuba",
                    help="image renderer (ground truth always from the exact ray caster)")
+    p.add_argument("--shards", type=Path, metavar="DIR", help="also pack the samples into "
+                   "webdataset tar shards in DIR as they finish (resumable)")
+    p.add_argument("--shard-size", type=_positive_int, help="samples per shard (default 100)")
     p.set_defaults(func=_cmd_generate)
 
     p = sub.add_parser("preview", help="contact sheet and disparity histogram of a dataset")
@@ -235,18 +271,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-n", type=_positive_int, default=16, help="samples to show")
     p.set_defaults(func=_cmd_preview)
 
-    p = sub.add_parser("check", help="verify files, hashes, shapes and ground-truth QA")
+    p = sub.add_parser("check", help="verify files, hashes, shapes and ground-truth QA "
+                       "(of a dataset folder or a shard set)")
     p.add_argument("dataset", type=Path)
     p.set_defaults(func=_cmd_check)
 
     p = sub.add_parser("export", help="write a dataset in the SceneFlow, Middlebury or "
-                       "KITTI layout")
+                       "KITTI layout, or as webdataset tar shards")
     p.add_argument("dataset", type=Path)
-    p.add_argument("--layout", required=True, choices=("sceneflow", "middlebury", "kitti"))
+    p.add_argument("--layout", required=True,
+                   choices=("sceneflow", "middlebury", "kitti", "webdataset"))
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--test-fraction", type=float, default=0.1,
                    help="sceneflow: share of samples (the last by index) in the TEST split, "
                    "in [0, 1); at least one when there are >= 2 samples (default 0.1)")
+    p.add_argument("--shard-size", type=_positive_int,
+                   help="webdataset: samples per shard (default 100)")
     p.set_defaults(func=_cmd_export)
 
     p = sub.add_parser("train", help="train MoCha-V2 (resumes from OUT/checkpoints/last.pt; "
@@ -264,7 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", type=Path, help="training checkpoint (.pt)")
     p.add_argument("--method", choices=("model", "sgbm"), default="model")
     p.add_argument("--data", type=Path, help="data folder (not with --format builtin)")
-    p.add_argument("--format", required=True, choices=FORMATS,
+    p.add_argument("--format", required=True, choices=[f for f in FORMATS if f not in STREAMED],
                    help="layout of --data; builtin: the real Middlebury pair in scikit-image")
     p.add_argument("--out", type=Path, default=Path("evaluation"),
                    help="folder for metrics.json and metrics.md")

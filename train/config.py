@@ -11,16 +11,17 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import Field, ValidationError, field_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
 from mocha import MoChaConfig
 from scenes.errors import SpecError
 from scenes.spec import Strict, format_validation_error, read_structured
-from train.formats import FORMATS
+from train.formats import FORMATS, STREAMED, is_url
 
 
 class DataSource(Strict):
-    """One training source: its layout, folder (relative to the config file) and weight."""
+    """One training source: its layout, folder (relative to the config file; ``shards``
+    also takes a URL) and weight."""
 
     format: Literal[FORMATS]
     path: str
@@ -32,6 +33,14 @@ class DataSection(Strict):
     crop: tuple[int, int] = (128, 256)
     augment: bool = True
     samples_per_epoch: int | None = Field(default=None, ge=1)
+
+    @model_validator(mode="after")
+    def _stream_alone(self) -> DataSection:
+        streamed = [s.format for s in self.train if s.format in STREAMED]
+        if streamed and (len(self.train) > 1 or self.samples_per_epoch is not None):
+            raise ValueError(f"format {streamed[0]} is read as a stream: it must be the only "
+                             "train source, without samples_per_epoch")
+        return self
 
 
 class OptimSection(Strict):
@@ -91,7 +100,7 @@ def _override(data: dict, assignment: str, source: str) -> None:
 
 def load_train_config(path: Path | str, overrides: list[str] = ()) -> TrainConfig:
     """Read a training YAML, apply ``--set`` overrides, validate; relative data paths
-    are made absolute against the config file's folder."""
+    are made absolute against the config file's folder (URLs are kept as they are)."""
     path = Path(path)
     data = read_structured(path) or {}
     for assignment in overrides:
@@ -100,6 +109,7 @@ def load_train_config(path: Path | str, overrides: list[str] = ()) -> TrainConfi
         cfg = TrainConfig.model_validate(data)
     except ValidationError as exc:
         raise SpecError(format_validation_error(exc, str(path))) from None
-    sources = [s.model_copy(update={"path": str((path.parent / s.path).resolve())})
+    sources = [s if is_url(s.path) else
+               s.model_copy(update={"path": str((path.parent / s.path).resolve())})
                for s in cfg.data.train]
     return cfg.model_copy(update={"data": cfg.data.model_copy(update={"train": sources})})

@@ -74,8 +74,11 @@ class SGBMMethod:
         self._matchers: dict[int, cv2.StereoSGBM] = {}
 
     def search_range(self, sample: dict) -> int:
-        """Number of disparities searched for ``sample`` (a multiple of 16)."""
-        return int(np.ceil(sample.get("ndisp", self.max_disp) / 16) * 16)
+        """Number of disparities searched for ``sample``: a multiple of 16, at most the
+        largest one that leaves a block's width of the image (OpenCV refuses more)."""
+        width = sample["left"].shape[-1]
+        widest = max(16, (width - self.block) // 16 * 16)
+        return min(int(np.ceil(sample.get("ndisp", self.max_disp) / 16) * 16), widest)
 
     def describe(self) -> str:
         b = self.block

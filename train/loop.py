@@ -5,6 +5,8 @@ Determinism: the model is initialised from ``torch.manual_seed(seed)``; the orde
 samples is ``DistributedSampler(seed)`` (a function of seed and epoch only, one shard
 per rank) and each sample's augmentation is seeded by (seed, epoch, index), so a run
 resumed from a checkpoint at step k continues exactly as the uninterrupted run would.
+A ``format: shards`` source streams instead (:mod:`train.datasets.shards`: its own split
+of shards over ranks and workers, its own seeded order, the same exact resume).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from scenes.errors import SpecError
 from train import checkpoint, distributed
 from train.augment import AugmentConfig, Augmentor
 from train.config import TrainConfig
-from train.datasets import LOADERS, Mixture, collate
+from train.datasets import LOADERS, STREAMS, Mixture, ShardStream, collate
 from train.loss import disparity_loss
 
 #: Augmentation that only crops (``data.augment: false``): no scale, colour or eraser.
@@ -35,12 +37,15 @@ CROP_ONLY = {"min_scale": 0.0, "max_scale": 0.0, "stretch_prob": 0.0, "brightnes
              "eraser_prob": 0.0, "max_jitter": 0}
 
 
-def training_set(cfg: TrainConfig) -> Mixture:
-    """The weighted mixture of the configured sources, augmented and cropped."""
+def training_set(cfg: TrainConfig) -> Mixture | ShardStream:
+    """The weighted mixture of the configured sources, augmented and cropped (a streamed
+    source, always the only one, is returned as its stream)."""
     sources = []
     for src in cfg.data.train:
         aug = AugmentConfig(crop=tuple(cfg.data.crop), sparse=src.format == "kitti",
                             **({} if cfg.data.augment else CROP_ONLY))
+        if src.format in STREAMS:  # alone (train.config.DataSection); path may be a URL
+            return STREAMS[src.format](src.path, transform=Augmentor(aug), seed=cfg.seed)
         sources.append(LOADERS[src.format](Path(src.path), transform=Augmentor(aug),
                                            seed=cfg.seed))
     length = cfg.data.samples_per_epoch or sum(len(s) for s in sources)
@@ -109,9 +114,14 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = True,
         step = state["step"]
 
     data = training_set(cfg)
-    sampler = DistributedSampler(data, num_replicas=ctx.world, rank=ctx.rank, shuffle=True,
-                                 seed=cfg.seed, drop_last=True)
-    per_epoch = len(sampler) // cfg.optim.batch_size
+    stream = isinstance(data, ShardStream)
+    if stream:
+        data.configure(ctx.rank, ctx.world, cfg.workers, cfg.optim.batch_size)
+        per_epoch = data.batches_per_epoch()
+    else:
+        sampler = DistributedSampler(data, num_replicas=ctx.world, rank=ctx.rank,
+                                     shuffle=True, seed=cfg.seed, drop_last=True)
+        per_epoch = len(sampler) // cfg.optim.batch_size
     if per_epoch < 1:
         raise SpecError(f"data: {len(data)} samples give no batch of {cfg.optim.batch_size} "
                         f"per rank ({ctx.world} ranks)")
@@ -125,10 +135,13 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = True,
         while step < end:
             epoch = step // per_epoch
             data.set_epoch(epoch)
-            loader = DataLoader(data, batch_sampler=_batches(sampler, epoch,
-                                                             cfg.optim.batch_size,
-                                                             step - epoch * per_epoch),
-                                collate_fn=collate, num_workers=cfg.workers)
+            if stream:
+                loader = data.epoch_loader(epoch, step - epoch * per_epoch, collate)
+            else:
+                loader = DataLoader(data, batch_sampler=_batches(sampler, epoch,
+                                                                 cfg.optim.batch_size,
+                                                                 step - epoch * per_epoch),
+                                    collate_fn=collate, num_workers=cfg.workers)
             for batch in loader:
                 t0 = time.perf_counter()
                 b = _to(batch, ctx.device)

@@ -2,7 +2,8 @@
 family: flying
 rig: {width: 320, height: 240, fx: [250, 320], baseline: [0.08, 0.2], doffs: 0.0}
 disparity: [4, 96]          # requested range [min, max] px; content is placed to fill it
-spp: 32
+spp: 16
+denoise: oidn               # OIDN at 16 spp beats raw 32 spp (docs/realism.md, Denoising)
 max_depth: 8
 materials: {textured: 0.85, specular: 0.15, transparent: 0.1}
 weather: {fog: 0.05, fog_density: [0.01, 0.05], rain: 0.05, snow: 0.05, night: 0.05,
@@ -14,5 +15,5 @@ sensor: {metering: auto, key: [0.12, 0.22], exposure_ev: [-0.3, 0.3], deliberate
 # objects: count; size: log-uniform fraction of the view width at the object's depth;
 # depth: log (log-uniform depth) or disparity (uniform disparity); outside: how far
 # (fraction of width / height) object centres may lie beyond each image edge
-flying: {objects: [10, 30], size: [0.05, 0.8], depth: log, outside: 0.15,
+flying: {objects: [12, 30], size: [0.06, 1.0], depth: log, outside: 0.15,
          thin_fraction: 0.1}

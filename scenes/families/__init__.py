@@ -24,6 +24,7 @@ def sample_scene(cfg: FamilyConfig, seed: int, index: int) -> tuple[SceneSpec, d
     rng = np.random.default_rng([seed, index])
     scene, params = FAMILIES[cfg.family](cfg, rng)
     scene["render"]["seed"] = int(rng.integers(0, 2**31 - 1))
+    scene["render"]["denoise"] = cfg.denoise
     return SceneSpec.from_dict(scene, source=f"{cfg.family}[{index}]"), params
 
 

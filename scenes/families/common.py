@@ -48,23 +48,40 @@ def material(mix: MaterialMix, rng: np.random.Generator) -> MaterialSpec:
     return (lib.matte_plastic if rng.random() < 0.6 else lib.glossy_plastic)(rng, textured)
 
 
-def sensor(cfg: SensorRanges, rng: np.random.Generator, dark: bool = False) -> dict:
-    """``SceneSpec.sensor``: jittered exposure and white balance, optional noise, JPEG and
-    a left/right difference; ``dark`` (night) raises exposure and adds noise."""
+def sensor(cfg: SensorRanges, rng: np.random.Generator, dark: bool = False
+           ) -> tuple[dict, dict]:
+    """``SceneSpec.sensor`` and its manifest tags: metered exposure at a drawn key with a
+    small jitter, jittered white balance, calibrated noise (or its heavy tail), optional
+    JPEG, a left/right difference, rarely a deliberate over- or under-exposure; ``dark``
+    (night) meters at the night key and collects 4x fewer electrons."""
+    tags: dict = {}
+    bias = 0.0
+    if rng.random() < cfg.deliberate_exposure:
+        bias = float(rng.choice([-1.0, 1.0]) * uniform(cfg.deliberate_ev, rng))
+        tags["exposure_bias_ev"] = bias
+    heavy = rng.random() < cfg.heavy_noise
+    if heavy:
+        tags["heavy_noise"] = True
+    key = uniform(cfg.night_key if dark else cfg.key, rng)
+
     def one() -> dict:
-        s = {"exposure_ev": uniform(cfg.exposure_ev, rng) + (0.5 if dark else 0.0),
+        s = {"metering": cfg.metering, "metering_key": key, "metering_clip": cfg.metering_clip,
+             "exposure_ev": uniform(cfg.exposure_ev, rng), "exposure_bias_ev": bias,
              "white_balance": [float(x) for x in 1 + rng.uniform(-1, 1, 3)
                                * cfg.white_balance_jitter],
              "vignetting": uniform(cfg.vignetting, rng)}
-        if dark or rng.random() < cfg.noise:
-            s["full_well"] = uniform(cfg.full_well, rng) / (4 if dark else 1)
-            s["read_noise"] = uniform(cfg.read_noise, rng)
+        if dark or heavy or rng.random() < cfg.noise:
+            well, read = ((cfg.heavy_full_well, cfg.heavy_read_noise) if heavy
+                          else (cfg.full_well, cfg.read_noise))
+            s["full_well"] = uniform(well, rng) / (4 if dark else 1)
+            s["read_noise"] = uniform(read, rng)
         if rng.random() < cfg.jpeg:
-            s["jpeg_quality"] = int(rng.integers(40, 95))
+            s["jpeg_quality"] = int(rng.integers(70, 96))
         return s
 
     left = one()
-    return {"left": left, "right": one() if rng.random() < cfg.left_right_asymmetry else None}
+    right = one() if rng.random() < cfg.left_right_asymmetry else None
+    return {"left": left, "right": right}, tags
 
 
 def part_object(name: str, part: MeshPart, to_world: np.ndarray, mat: MaterialSpec) -> dict:
@@ -103,5 +120,6 @@ def apply_weather(cfg: FamilyConfig, rig: RigSpec, rng: np.random.Generator, dep
     if rng.random() < w.droplets:
         objects += weather.lens_droplets(rig, rng, int(rng.integers(1, 5)))
         params["droplets"] = True
-    extra["sensor"] = sensor(cfg.sensor, rng, dark=night)
+    extra["sensor"], tags = sensor(cfg.sensor, rng, dark=night)
+    params.update(tags)
     return extra, params

@@ -135,8 +135,8 @@ class MaterialMix(Strict):
 class FlyingParams(Strict):
     """``flying`` draws (FlyingThings3D-like; docs/scenes.md).
 
-    ``objects``: count per scene (default 10-30). ``size``: each object's extent as a
-    fraction of the view width at its own depth, drawn log-uniform (default 0.05-0.8, so
+    ``objects``: count per scene (default 12-30). ``size``: each object's extent as a
+    fraction of the view width at its own depth, drawn log-uniform (default 0.06-1.0, so
     projected sizes spread from small to most of the frame; capped at 45 % of the depth
     span). ``depth``: object depths log-uniform over the depth interval of ``disparity``
     (``log``) or uniform in disparity (``disparity``). ``outside``: object centres may lie
@@ -144,8 +144,8 @@ class FlyingParams(Strict):
     of thin rods (the other shapes include thin shells and perforated plates).
     """
 
-    objects: Count = Field(default_factory=lambda: Range(low=10, high=30))
-    size: PositiveRange = Field(default_factory=lambda: Range(low=0.05, high=0.8))
+    objects: Count = Field(default_factory=lambda: Range(low=12, high=30))
+    size: PositiveRange = Field(default_factory=lambda: Range(low=0.06, high=1.0))
     depth: Literal["log", "disparity"] = "log"
     outside: float = Field(default=0.15, ge=0.0, le=1.0)
     thin_fraction: Prob = 0.1

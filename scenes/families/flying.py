@@ -1,7 +1,7 @@
 """``flying``: FlyingThings3D-like random objects in front of a textured backdrop.
 
 Disparity targeting: the backdrop stands at the far depth of the requested range and
-every object's bounding sphere lies between the near and far depths. Objects (10-30 by
+every object's bounding sphere lies between the near and far depths. Objects (12-30 by
 default) are drawn at log-uniform depths over the range, with log-uniform sizes relative
 to the view width at their depth; their centres may lie outside the frame
 (``flying.outside``), so many are cut by the image border.

@@ -9,12 +9,15 @@ from train.datasets.mixture import Mixture
 from train.datasets.ours import OurCorpus
 from train.datasets.sample import collate, make_sample
 from train.datasets.sceneflow import SceneFlow
+from train.datasets.shards import ShardStream
 
 #: ``format`` name (configs, ``--format``) -> loader class. ``builtin`` is the real pair
 #: inside scikit-image and takes no folder.
 LOADERS = {"ours": OurCorpus, "sceneflow": SceneFlow, "kitti": KITTI,
            "middlebury": MiddEval3, "eth3d": ETH3D, "builtin": BuiltinMotorcycle}
+#: Streamed formats (``train.formats.STREAMED``) -> IterableDataset; training only.
+STREAMS = {"shards": ShardStream}
 
-__all__ = ["ETH3D", "KITTI", "LOADERS", "BuiltinMotorcycle", "MiddEval3", "Middlebury2014",
-           "Mixture", "OurCorpus", "SceneFlow", "StereoDataset", "Transform", "collate",
-           "make_sample"]
+__all__ = ["ETH3D", "KITTI", "LOADERS", "STREAMS", "BuiltinMotorcycle", "MiddEval3",
+           "Middlebury2014", "Mixture", "OurCorpus", "SceneFlow", "ShardStream",
+           "StereoDataset", "Transform", "collate", "make_sample"]

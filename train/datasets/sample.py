@@ -39,7 +39,12 @@ CALIB_KEYS = ("K0", "K1", "R", "T")
 
 def read_rgb(path: Path) -> np.ndarray:
     """Any PNG (or other Pillow format) as ``(H, W, 3)`` float32 in [0, 255]."""
-    image = read_png(path)
+    return rgb_of(read_png(path))
+
+
+def rgb_of(image: np.ndarray) -> np.ndarray:
+    """A stored image array (:func:`render.io.read_png`) as ``(H, W, 3)`` float32 in
+    [0, 255]."""
     scale = 1.0 / 257.0 if image.dtype == np.uint16 else 1.0
     if image.ndim == 2:
         image = np.repeat(image[..., None], 3, axis=2)
@@ -67,9 +72,18 @@ def calib_from_rig(rig: StereoRig) -> dict[str, np.ndarray]:
 def read_calib_json(path: Path) -> dict[str, np.ndarray]:
     """``K0``, ``K1``, ``R``, ``T`` of our ``calib.json`` (any rig, rectified or not)."""
     try:
-        data = json.loads(Path(path).read_text())
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise SpecError(f"{path}: not a readable calib.json ({exc})") from None
+    return parse_calib_json(text, path)
+
+
+def parse_calib_json(text: str | bytes, path: Path | str) -> dict[str, np.ndarray]:
+    """:func:`read_calib_json` of a file's text (``path`` names it in errors)."""
+    try:
+        data = json.loads(text)
         calib = {key: np.asarray(data[key], dtype=np.float64) for key in CALIB_KEYS}
-    except (OSError, ValueError, KeyError) as exc:
+    except (ValueError, KeyError, TypeError) as exc:
         raise SpecError(f"{path}: not a readable calib.json ({exc})") from None
     return calib
 

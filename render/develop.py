@@ -1,0 +1,43 @@
+"""From the renderer's linear radiance of both views to the two 8-bit camera images.
+
+Per pair, in this order: fog compositing (``fog.mode: composite``, render/fog.py, with
+each view's exact transmittance) -> metered exposure (render/exposure.py, one per pair)
+-> sensor model per view (render/sensor.py: white balance, vignetting, shot and read
+noise, sRGB, JPEG), its noise from ``default_rng([render.seed, view, 0x5E])``. Ground
+truth is only read (transmittance, sky mask), never changed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from render.exposure import pair_exposure
+from render.fog import airlight, composite_fog
+from render.masks import Mask, has
+from render.rig import StereoRig
+from render.sensor import apply_sensor
+from render.truth import ViewTruth
+from scenes.spec import SceneSpec
+
+
+def fogged(spec: SceneSpec, linear: tuple[np.ndarray, np.ndarray],
+           truths: tuple[ViewTruth, ViewTruth]) -> tuple[np.ndarray, np.ndarray]:
+    """Both views' (H, W, 3) radiance with composited fog (unchanged without it, or with
+    ``fog.mode: volumetric``, where the renderer traced the medium)."""
+    if spec.fog is None or spec.fog.mode != "composite":
+        return linear
+    light = airlight(linear[0], has(truths[0].masks, Mask.SKY), spec.fog)
+    return tuple(composite_fog(linear[v], truths[v].transmittance, light) for v in (0, 1))
+
+
+def develop(spec: SceneSpec, rig: StereoRig, linear: tuple[np.ndarray, np.ndarray],
+            truths: tuple[ViewTruth, ViewTruth]
+            ) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """(uint8 sRGB images, linear radiance after fog) of both views, each (H, W, 3)."""
+    linear = fogged(spec, linear, truths)
+    exposure = pair_exposure(linear[0], spec.sensor)
+    images = tuple(apply_sensor(linear[v], spec.sensor.view(v), rig.K(v),
+                                np.random.default_rng([spec.render.seed, v, 0x5E]),
+                                exposure[v])
+                   for v in (0, 1))
+    return images, linear
