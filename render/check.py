@@ -4,9 +4,12 @@ For every ``ok`` manifest line: every listed file exists with the recorded sha25
 images are (H, W, 3) uint8, disparities (H, W) float32, masks (H, W) uint16 with the
 sizes of ``calib.json``; and two ground-truth QA measures:
 
-* left/right consistency: on VALID, non-occluded, non-edge left pixels, disp1 sampled
-  at x - disp0 equals disp0 within :data:`LR_TOLERANCE_PX` on at least
-  :data:`LR_MIN_FRACTION` of them;
+* left/right consistency: on VALID, non-occluded, non-edge left pixels, disp1 at
+  x - disp0 equals disp0 within :data:`LR_TOLERANCE_PX` on at least
+  :data:`LR_MIN_FRACTION` of them; disp1 there is the bilinear sample or the value at
+  either of the two right pixel centres around x - disp0, whichever agrees best (where
+  those two centres straddle a depth edge of the right view, interpolating across it
+  means nothing; scenes dense with small objects have many such places);
 * photometric warp error: the mean absolute difference (8-bit levels) between im0 and
   im1 sampled at x - disp0 on diffuse, non-occluded, non-edge pixels without particles
   or fog; it must be below :data:`WARP_MAX_LEVELS` and below the error of the same warp
@@ -65,7 +68,12 @@ def ground_truth_qa(folder: Path) -> tuple[float | None, float | None, float | N
     good = ((m0 & Mask.VALID) != 0) & ((m0 & bad) == 0) & (x1 >= 0) & (x1 <= w - 1)
     if good.sum() < 50:
         return None, None, None
-    lr = float(np.mean(np.abs(_sample_at(d1, x1)[good] - d0[good]) < LR_TOLERANCE_PX))
+    rows = np.mgrid[0:h, 0:w][0]
+    left = np.clip(np.floor(x1), 0, w - 1).astype(np.int64)
+    right = np.minimum(left + 1, w - 1)
+    gap = np.minimum.reduce([np.abs(_sample_at(d1, x1) - d0), np.abs(d1[rows, left] - d0),
+                             np.abs(d1[rows, right] - d0)])
+    lr = float(np.mean(gap[good] < LR_TOLERANCE_PX))
     material = read_exr(folder / "depth0.exr")["material"]
     lambert = good & (material == MaterialClass.DIFFUSE) & (
         (m0 & (Mask.PARTICLE | Mask.LOW_VISIBILITY)) == 0) & (x1 <= w - 3)
