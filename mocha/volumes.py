@@ -30,8 +30,9 @@ def groupwise_correlation(fl: torch.Tensor, fr: torch.Tensor, levels: int,
     features mirrored along the width and zero-padded on the right by ``levels - 1``
     columns (``R[j] = fr[W - 1 - j]``), ``A = (fl / n)^T R`` ``(W, W + levels - 1)`` and
     ``Cg[d, w] = A[w, W - 1 - w + d]``, a band of ``A`` read by one strided view (zero
-    where ``w - d < 0``: the padding). Under :func:`~mocha.layers.plain_kernels` it is
-    :func:`groupwise_correlation_plain` (one shifted product per disparity).
+    where ``w - d < 0``: the padding), in the inputs' dtype also under autocast. Under
+    :func:`~mocha.layers.plain_kernels` it is :func:`groupwise_correlation_plain` (one
+    shifted product per disparity).
     """
     if not fast_kernels():
         return groupwise_correlation_plain(fl, fr, levels, groups)
@@ -40,7 +41,8 @@ def groupwise_correlation(fl: torch.Tensor, fr: torch.Tensor, levels: int,
     length = w + levels - 1
     left = (fl / n).reshape(b, groups, n, h, w).permute(0, 1, 3, 4, 2)
     right = F.pad(fr.flip(-1), (0, levels - 1)).reshape(b, groups, n, h, length)
-    prod = torch.matmul(left, right.transpose(2, 3)).contiguous()  # (B, Ng, H, W, length)
+    with torch.autocast(device_type=fl.device.type, enabled=False):  # the inputs' dtype
+        prod = torch.matmul(left, right.transpose(2, 3)).contiguous()  # (B, Ng, H, W, L)
     st = prod.stride()
     band = prod.as_strided((b, groups, h, w, levels), (st[0], st[1], st[2], st[3] - 1, 1),
                            prod.storage_offset() + w - 1)
@@ -260,7 +262,8 @@ class CorrLookup:
         self.shape, self.radius = (b, h, w), radius
         self.padded = fast_kernels()
         n = b * h * w
-        corr = torch.einsum("bchw,bchv->bhwv", fl.float(), fr.float()) / fl.shape[1]
+        with torch.autocast(device_type=fl.device.type, enabled=False):
+            corr = torch.einsum("bchw,bchv->bhwv", fl.float(), fr.float()) / fl.shape[1]
         self.geo = [self._store(gev.float().permute(0, 3, 4, 1, 2)).reshape(n, c, -1)]
         self.corr = [self._store(corr).reshape(n, 1, -1)]
         for _ in range(levels - 1):
