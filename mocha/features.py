@@ -71,6 +71,8 @@ def _stage_taps(model: nn.Module, stop: str) -> list[int] | None:
         return None
     last = {}
     for info in model.feature_info:
+        if info["reduction"] not in SCALES:
+            continue
         head, _, tail = info["module"].partition(".")
         if head != "blocks" or not tail.isdigit():
             return None
