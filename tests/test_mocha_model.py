@@ -177,6 +177,28 @@ def test_local_backbone_weights_are_loaded_and_frozen(tmp_path):
     assert_loaded_and_frozen(tiny(backbone_weights=str(path)).train(), ref.state_dict())
 
 
+def test_a_checkpoint_trained_from_a_weights_file_evaluates_without_that_file(tmp_path):
+    """``train.evaluate.load_model`` rebuilds the model from the checkpoint alone: the
+    backbone weights file the run started from may be gone (or on another machine)."""
+    from train import checkpoint
+    from train.evaluate import load_model
+
+    torch.manual_seed(3)
+    weights = tmp_path / "test_efficientnet.pth"
+    torch.save(timm.create_model("test_efficientnet", pretrained=False).state_dict(), weights)
+    model = tiny(backbone_weights=str(weights)).eval()
+    opt = torch.optim.SGD(model.parameters(), lr=0.1)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda _: 1.0)
+    checkpoint.save(tmp_path / "last.pt", 0, model, opt, sched, torch.amp.GradScaler("cpu"),
+                    {"model": model.config.to_dict()})
+    weights.unlink()
+    loaded = load_model(tmp_path / "last.pt")
+    left, right = pair()
+    with torch.no_grad():
+        torch.testing.assert_close(loaded(left, right, iters=2), model(left, right, iters=2),
+                                   rtol=0, atol=0)
+
+
 def test_hub_backbone_weights_come_from_timms_cache(tmp_path, monkeypatch):
     """``backbone_weights="hub"`` is ``timm.create_model(name, pretrained=True)``: timm
     resolves the Hugging Face hub id of the model's default weights and reads them from

@@ -34,12 +34,17 @@ BENCHMARK_RULE = {"kitti": ("all", "d1"), "middlebury": ("nocc", "bad_2"),
 
 
 def load_model(path: Path, device: torch.device | str = "cpu") -> MoChaV2:
-    """A MoCha-V2 in eval mode from a training checkpoint (its config travels with it)."""
+    """A MoCha-V2 in eval mode from a training checkpoint (its config travels with it).
+
+    The backbone is built without its pretrained weights (``backbone_weights`` dropped):
+    the checkpoint holds every trained value, so evaluating needs neither timm's hub nor
+    the weights file the training run read, which may be gone or on another machine."""
     path = Path(path)
     if not path.is_file():
         raise SpecError(f"{path}: checkpoint not found")
     state = checkpoint.load(path, map_location=device)
-    model = MoChaV2(MoChaConfig.from_dict(state["config"]["model"]))
+    model = MoChaV2(MoChaConfig.from_dict({**state["config"]["model"],
+                                           "backbone_weights": None}))
     model.load_state_dict(state["model"])
     return model.to(device).eval()
 
