@@ -147,6 +147,8 @@ def main() -> None:
     ap.add_argument("--warmup", type=int, default=20, help="samples left out of the slope")
     ap.add_argument("--workers", type=int, nargs="+", choices=(1, 2), default=[1, 2],
                     help="worker counts to run (each before and after)")
+    ap.add_argument("--caches", nargs="+", choices=("kept", "released"),
+                    default=["kept", "released"], help="before (kept) and/or after (released)")
     ap.add_argument("--out", type=Path, default=REPO / "bench" / "results" / "memory.json")
     ap.add_argument("--case", type=int, help=argparse.SUPPRESS)  # internal: one case
     args = ap.parse_args()
@@ -163,7 +165,7 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     rows, hashes = [], []
     for i, (workers, keep) in enumerate(CASES):
-        if workers not in args.workers:
+        if workers not in args.workers or ("kept" if keep else "released") not in args.caches:
             continue
         env = {k: v for k, v in os.environ.items() if k != KEEP_CACHES_ENV}
         if keep:
