@@ -4,6 +4,8 @@
 
 * quickstart.png: the README example (docs/examples/two-objects.json) at 64 spp.
 * stress_*.png, family_*.png: contact sheets for docs/scenes.md (small renders).
+* layered_truth.png: image, layer 1, layer 2 and its weight of a reflective stress case
+  (docs/layered-truth.md).
 """
 
 from __future__ import annotations
@@ -12,12 +14,17 @@ import json
 import tempfile
 from pathlib import Path
 
-from PIL import Image
+import numpy as np
+from PIL import Image, ImageDraw
 
-from render.api import generate, render_file, render_stress
+from render.api import generate, render_file, render_sample, render_stress
+from render.io import read_pfm, read_png
+from render.layers import read_second_layer
 from render.preview import contact_sheet
 from scenes.families import FAMILIES
-from scenes.stress import SUITES
+from scenes.spec import SceneSpec
+from scenes.stress import SUITES, default_rig, reflective
+from train.evaluate import colourise
 
 DOCS = Path(__file__).resolve().parent
 IMAGES = DOCS / "images"
@@ -57,10 +64,40 @@ def scene_sheets(tmp: Path) -> None:
         dataset_sheet(tmp / family, IMAGES / f"family_{family}.png")
 
 
+def labelled(panels: list[np.ndarray], labels: list[str]) -> Image.Image:
+    """(H, W, 3) uint8 panels side by side, each under a one-line label."""
+    h, w = panels[0].shape[:2]
+    sheet = Image.new("RGB", (w * len(panels), h + 14), "white")
+    draw = ImageDraw.Draw(sheet)
+    for k, (panel, label) in enumerate(zip(panels, labels, strict=True)):
+        sheet.paste(Image.fromarray(panel), (k * w, 14))
+        draw.text((k * w + 3, 1), label, fill="black")
+    return sheet
+
+
+def layered_figure(tmp: Path) -> None:
+    """Left image, layer 1, layer 2 (layer 1 where there is none, grey where its path
+    ends in the sky) and the layer-2 weight of ``reflective_1`` at 320x240, one
+    disparity colour scale."""
+    case = reflective(default_rig(320, 240), 0)[1]
+    folder = tmp / case.name
+    render_sample(SceneSpec.from_dict(case.scene), folder, spp=32)
+    d1 = read_pfm(folder / "disp0.pfm")
+    layer = read_second_layer(folder, 0)
+    vmax = float(d1.max())
+    second = colourise(np.where(layer.valid, layer.disparity, d1), vmax)
+    second[(layer.weight > 0) & ~layer.valid] = 128
+    weight = np.repeat((255 * layer.weight)[..., None], 3, axis=2).astype(np.uint8)
+    labelled([read_png(folder / "im0.png"), colourise(d1, vmax), second, weight],
+             ["im0.png", "disp0.pfm (layer 1)", "disp0_layer2.pfm", "layer2_weight0.exr W"]
+             ).save(IMAGES / "layered_truth.png")
+
+
 if __name__ == "__main__":
     quickstart()
     with tempfile.TemporaryDirectory() as tmp:
         scene_sheets(Path(tmp))
+        layered_figure(Path(tmp))
     for png in IMAGES.glob("*.png"):
         shrink(png)
     print(f"wrote {IMAGES}")

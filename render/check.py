@@ -15,6 +15,11 @@ sizes of ``calib.json``; and two ground-truth QA measures:
   or fog; it must be below :data:`WARP_MAX_LEVELS` and below the error of the same warp
   shifted by 2 px (times 1.1, so a misaligned ground truth fails where texture allows
   telling, while MC noise on textureless surfaces does not).
+
+Layer-2 files (:data:`render.layers.LAYER_FILES`) are optional (samples rendered before
+layered ground truth have none); where a sample has them it must have all four, each
+the size of ``calib.json``, with weights in [0, 1], weights and valid pixels only on
+SPECULAR or TRANSPARENT pixels of that view's masks, and disparity 0 where invalid.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ from scipy import ndimage
 
 from render.dataset import Dataset, sha256
 from render.io import read_exr, read_pfm, read_png
+from render.layers import LAYER_FILES, layer_files, read_second_layer
 from render.masks import Mask
 from scenes.errors import SpecError
 from scenes.materials import MaterialClass
@@ -116,6 +122,8 @@ def check_contents(folder: Path, res: SampleCheck) -> SampleCheck:
                 res.problems.append(f"{name} is {arr.dtype}{list(arr.shape)}, "
                                     f"expected {np.dtype(dtype)}{list(shape)}")
         if not res.problems:
+            res.problems += layer_problems(folder, size)
+        if not res.problems:
             lr, err, shifted = ground_truth_qa(folder)
             res.lr_fraction, res.warp_error = lr, err
             if lr is not None and lr < LR_MIN_FRACTION:
@@ -125,6 +133,33 @@ def check_contents(folder: Path, res: SampleCheck) -> SampleCheck:
     except (SpecError, KeyError, ValueError) as exc:
         res.problems.append(str(exc).splitlines()[0])
     return res
+
+
+def layer_problems(folder: Path, size: tuple[int, int]) -> list[str]:
+    """What is wrong with the layer-2 files of sample ``folder`` (module docstring)."""
+    present = [name for name in LAYER_FILES if (folder / name).is_file()]
+    if not present:
+        return []
+    if len(present) < len(LAYER_FILES):
+        missing = [name for name in LAYER_FILES if name not in present]
+        return [f"layer-2 files incomplete: missing {', '.join(missing)}"]
+    problems = []
+    for view in (0, 1):
+        layer = read_second_layer(folder, view)
+        layered = (read_png(folder / f"masks{view}.png")
+                   & (Mask.SPECULAR | Mask.TRANSPARENT)) != 0
+        name, weights = layer_files(view)
+        if layer.disparity.shape != size:
+            problems.append(f"{name} is {list(layer.disparity.shape)}, expected {list(size)}")
+            continue
+        if not (np.all(layer.weight >= 0) and np.all(layer.weight <= 1)):
+            problems.append(f"{weights}: W outside [0, 1]")
+        if np.any(layer.weight[~layered] != 0) or np.any(layer.valid & ~layered):
+            problems.append(f"{weights}: weight or valid pixels that are "
+                            "neither SPECULAR nor TRANSPARENT")
+        if not np.all(np.isfinite(layer.disparity)) or np.any(layer.disparity[~layer.valid]):
+            problems.append(f"{name}: non-finite, or not 0 where layer 2 is invalid")
+    return problems
 
 
 def check_dataset(root: Path) -> tuple[list[SampleCheck], list[dict]]:

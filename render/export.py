@@ -30,6 +30,13 @@ loaders of RAFT-Stereo, IGEV-Stereo and torchvision). Sample ``NNNNNN`` keeps it
   each sample unchanged; :mod:`render.shards`), streamed by ``format: shards``
   (:mod:`train.datasets.shards`).
 
+Layer 2 (``disp{0,1}_layer2.pfm``, :mod:`render.layers`), where a sample has it, goes
+beside layer 1 in each layout's own convention, in places the published loaders do not
+look: ``disparity_layer2/<split>/A/NNNNNN/{left,right}/0000.pfm`` (``inf`` where invalid),
+``trainingF/NNNNNN/disp0GT_layer2.pfm`` (``inf`` where invalid) and
+``training/disp_layer2_{0,1}/NNNNNN_10.png`` (KITTI uint16, 0 where invalid). The layer-2
+weights stay in the native and ``webdataset`` layouts.
+
 ``test_fraction`` splits the ``sceneflow`` layout only; the others export every
 sample as training data.
 """
@@ -45,6 +52,7 @@ import numpy as np
 
 from render.dataset import Dataset
 from render.io import read_pfm, read_png, write_kitti_disparity, write_pfm
+from render.layers import layer_files, read_second_layer
 from render.masks import Mask, has
 from render.paths import check_output_folder
 from render.shards import export_shards
@@ -75,15 +83,31 @@ def _view(src: Path, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return read_pfm(src / f"disp{k}.pfm"), has(masks, Mask.VALID), hidden
 
 
+def _layer2(src: Path, k: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """View ``k``'s layer-2 disparity and valid pixels, or None without layer-2 files."""
+    if not (src / layer_files(k)[0]).is_file():
+        return None
+    layer = read_second_layer(src, k)
+    return layer.disparity, layer.valid
+
+
+def _write_pfm_inf(path: Path, view: tuple[np.ndarray, np.ndarray] | None) -> None:
+    """A (disparity, valid) view as PFM with ``inf`` where invalid (nothing for None)."""
+    if view is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_pfm(path, np.where(view[1], view[0], np.float32(np.inf)))
+
+
 def _sceneflow(src: Path, out: Path, name: str, split: str) -> None:
     for side, k in (("left", 0), ("right", 1)):
         disp, valid, _ = _view(src, k)
         frames = out / "frames_finalpass" / split / "A" / name / side
-        disps = out / "disparity" / split / "A" / name / side
         frames.mkdir(parents=True, exist_ok=True)
-        disps.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(src / f"im{k}.png", frames / "0000.png")
-        write_pfm(disps / "0000.pfm", np.where(valid, disp, np.float32(np.inf)))
+        _write_pfm_inf(out / "disparity" / split / "A" / name / side / "0000.pfm",
+                       (disp, valid))
+        _write_pfm_inf(out / "disparity_layer2" / split / "A" / name / side / "0000.pfm",
+                       _layer2(src, k))
 
 
 def _middlebury(src: Path, out: Path, name: str) -> None:
@@ -92,7 +116,8 @@ def _middlebury(src: Path, out: Path, name: str) -> None:
     for f in ("im0.png", "im1.png", "mask0nocc.png", "calib.txt"):
         shutil.copyfile(src / f, dst / f)
     disp, valid, _ = _view(src, 0)
-    write_pfm(dst / "disp0GT.pfm", np.where(valid, disp, np.float32(np.inf)))
+    _write_pfm_inf(dst / "disp0GT.pfm", (disp, valid))
+    _write_pfm_inf(dst / "disp0GT_layer2.pfm", _layer2(src, 0))
 
 
 def _middlebury_index(out: Path, names: list[str]) -> None:
@@ -119,6 +144,11 @@ def _kitti(src: Path, out: Path, name: str) -> None:
         write_kitti_disparity(root / f"disp_occ_{k}" / f"{name}_10.png", disp, encodable)
         write_kitti_disparity(root / f"disp_noc_{k}" / f"{name}_10.png", disp,
                               encodable & ~hidden)
+        second = _layer2(src, k)
+        if second is not None:
+            (root / f"disp_layer2_{k}").mkdir(exist_ok=True)
+            write_kitti_disparity(root / f"disp_layer2_{k}" / f"{name}_10.png", second[0],
+                                  second[1] & (second[0] < KITTI_MAX_DISPARITY))
 
 
 def export_dataset(root: Path, layout: str, out: Path,

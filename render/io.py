@@ -151,12 +151,17 @@ def read_exr(path: Path) -> dict[str, np.ndarray]:
     path = Path(path)
     if not path.is_file():
         raise SpecError(f"{path}: EXR file not found")
+    return decode_exr(path.read_bytes(), str(path))
+
+
+def decode_exr(raw: bytes, where: str) -> dict[str, np.ndarray]:
+    """:func:`read_exr` of a file's bytes (e.g. a tar shard member named ``where``)."""
     try:
-        with OpenEXR.File(str(path), separate_channels=True) as f:
+        with OpenEXR.File(io.BytesIO(raw), separate_channels=True) as f:
             return {name: np.array(ch.pixels) for part in f.parts
                     for name, ch in part.channels.items()}
     except Exception as exc:  # OpenEXR raises bare RuntimeErrors on corrupt files
-        raise SpecError(f"{path}: not a readable EXR file ({exc})") from None
+        raise SpecError(f"{where}: not a readable EXR file ({exc})") from None
 
 
 # ------------------------------------------------------------------------------ KITTI

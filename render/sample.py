@@ -16,12 +16,16 @@ import numpy as np
 import trimesh
 
 from render.io import write_exr, write_pfm, write_png_rgb, write_png_u8, write_png_u16
+from render.layers import write_second_layer
 from render.masks import nocc_from_masks
 from render.paths import check_output_folder
 from render.rig import StereoRig
 from render.truth import ViewTruth
 from scenes.spec import SceneSpec, ShapeSpec
 
+#: The files every sample folder has. Samples rendered since layered ground truth also
+#: have :data:`render.layers.LAYER_FILES` (readers accept samples without them); fog adds
+#: ``transmittance*.exr``, ``--linear-exr`` ``im*.exr``, inline meshes ``meshes/``.
 SAMPLE_FILES = ("im0.png", "im1.png", "disp0.pfm", "disp1.pfm", "depth0.exr", "depth1.exr",
                 "masks0.png", "masks1.png", "mask0nocc.png", "calib.json", "calib.txt",
                 "scene.json")
@@ -42,7 +46,7 @@ def write_sample_files(folder: Path, spec: SceneSpec, rig: StereoRig,
 
     Args:
         images: the two (H, W, 3) uint8 sRGB images (after the sensor model).
-        truths: the two views' ground truth.
+        truths: the two views' ground truth (with layer 2, its files too).
         linear: optional (H, W, 3) float32 linear radiance per view for im*.exr.
     """
     for view in (0, 1):
@@ -55,6 +59,8 @@ def write_sample_files(folder: Path, spec: SceneSpec, rig: StereoRig,
         write_png_u16(folder / f"masks{view}.png", truths[view].masks)
         if truths[view].transmittance is not None:
             write_exr(folder / f"transmittance{view}.exr", {"T": truths[view].transmittance})
+        if truths[view].layer2 is not None:
+            write_second_layer(folder, view, truths[view].layer2)
     write_png_u8(folder / "mask0nocc.png", nocc_from_masks(truths[0].masks))
     rig.write_calib_json(folder / "calib.json")
     valid = np.isfinite(truths[0].depth)

@@ -14,6 +14,8 @@ material classes and the uint16 mask bitfield:
 * SPECULAR / TRANSPARENT / TEXTURELESS from the hit surface's material, THIN from its
   ``thin`` tag, PARTICLE where a ``particle``-tagged object lies in front of the
   surface (particles never change depth or disparity).
+* Layer 2 on SPECULAR and TRANSPARENT pixels: the virtual surface seen in the mirror or
+  through the glass (:mod:`render.layers`).
 * With fog: the transmittance exp(-density * s) along the pixel-centre ray, s the ray
   length inside the fog ball up to the surface (exact for a homogeneous medium), and
   LOW_VISIBILITY where it is below :data:`LOW_VISIBILITY_TRANSMITTANCE` (sky included).
@@ -25,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from render.layers import SecondLayer, SurfaceOptics, second_layer
 from render.masks import Mask
 from render.raycast import Hits, RayCaster
 from render.rig import StereoRig
@@ -53,6 +56,7 @@ class ViewTruth:
         material: uint32 :class:`MaterialClass`.
         masks: uint16 :class:`Mask` bitfield.
         transmittance: float32 fog transmittance in [0, 1], or None without fog.
+        layer2: the second layer on SPECULAR / TRANSPARENT pixels (:mod:`render.layers`).
     """
 
     depth: np.ndarray
@@ -62,6 +66,7 @@ class ViewTruth:
     material: np.ndarray
     masks: np.ndarray
     transmittance: np.ndarray | None = None
+    layer2: SecondLayer | None = None
 
 
 @dataclass(frozen=True)
@@ -70,10 +75,11 @@ class SurfaceTable:
 
     material: np.ndarray  # (S + 1,) uint32 MaterialClass
     bits: np.ndarray  # (S + 1,) uint16 mask bits implied by the surface
+    optics: SurfaceOptics  # what the second layer's path does at each surface
 
     @classmethod
     def from_spec(cls, spec: SceneSpec) -> SurfaceTable:
-        mats, bits = [MaterialClass.NONE], [0]
+        mats, bits, optical = [MaterialClass.NONE], [0], []
         for obj in spec.objects:
             cls_ = material_class(obj.material)
             b = 0
@@ -87,11 +93,14 @@ class SurfaceTable:
                 b |= Mask.THIN
             mats.append(cls_)
             bits.append(int(b))
+            optical.append(obj.material)
         for light in spec.lights:
             if light.type == "area":
                 mats.append(MaterialClass.EMITTER)
                 bits.append(int(Mask.TEXTURELESS))
-        return cls(np.asarray(mats, np.uint32), np.asarray(bits, np.uint16))
+                optical.append(None)
+        return cls(np.asarray(mats, np.uint32), np.asarray(bits, np.uint16),
+                   SurfaceOptics.from_materials(optical))
 
 
 def pixel_rays(rig: StereoRig, view: int, du: float = 0.5, dv: float = 0.5
@@ -202,4 +211,5 @@ def view_truth(caster: RayCaster, rig: StereoRig, view: int, table: SurfaceTable
         material=table.material[instance].reshape(h, w),
         masks=masks.reshape(h, w),
         transmittance=transmittance,
+        layer2=second_layer(caster, rig, table.optics, origin, dirs, z_per_t, hits),
     )

@@ -17,6 +17,7 @@ from scenes import material_library as lib
 from scenes import weather
 from scenes.placement import facing_camera, pose
 from scenes.spec import RigSpec
+from scenes.surround import surround
 
 CAMERA_HEIGHT = 1.5
 #: Depth of the thin suite's wires and the widths it sweeps (pixels).
@@ -28,6 +29,14 @@ FOG_DENSITIES = (0.0, 0.02, 0.05, 0.1, 0.2)
 NOISE_FULL_WELLS = (0.0, 20000.0, 2000.0, 500.0, 150.0)
 #: Deliberate exposure biases (stops, after metering) of the ``exposure`` sweep.
 EXPOSURE_BIASES_EV = (-3.0, -1.5, 0.0, 1.5, 3.0)
+#: Textured walls around the camera in the reflective and transparent suites
+#: (:func:`scenes.surround.surround`): half the distance between the side walls, how far
+#: behind the camera the back wall stands, and their height (m). With the stage's back
+#: wall 12 m ahead and the rig's field of view (fx = 0.875 W: 60 by 46 degrees), the
+#: camera does not see them directly; mirrors, metal and glass do.
+SURROUND_HALF_WIDTH = 8.0
+SURROUND_BEHIND = 4.0
+SURROUND_HEIGHT = 10.0
 
 
 @dataclass
@@ -82,7 +91,16 @@ def scene(rig: RigSpec, objects: list[dict], lights=None, spp: int = 32, seed: i
             "render": {"spp": spp, "seed": seed}, **extra}
 
 
+def _surroundings(rng: np.random.Generator, front: float = 12.0) -> list[dict]:
+    """The textured walls around the camera (:data:`SURROUND_HALF_WIDTH`, ...), up to
+    ``front``: the depth of the stage's back wall."""
+    return surround(rng, SURROUND_HALF_WIDTH, CAMERA_HEIGHT, SURROUND_HEIGHT, SURROUND_BEHIND,
+                    front)
+
+
 def reflective(rig: RigSpec, seed: int) -> list[StressCase]:
+    """A mirror turned towards one side, a polished metal ball and a car-paint box, in
+    textured surroundings (so the mirror shows texture at another depth)."""
     cases = []
     for k in range(3):
         rng = np.random.default_rng([seed, 1, k])
@@ -96,13 +114,14 @@ def reflective(rig: RigSpec, seed: int) -> list[StressCase]:
              "to_world": pose(None, (0.45,) * 3, (-0.9 * np.sign(angle), 0.9, 5.0))},
             {"name": "car_paint_box", "shape": {"type": "cube"}, "material": _m(lib.car_paint(rng)),
              "to_world": pose(facing_camera([0.5, 0, -1]), (0.5, 0.3, 0.5), (0.0, 1.2, 7.0))},
-        ]
+        ] + _surroundings(rng)
         cases.append(StressCase(f"reflective_{k}", scene(rig, objs, seed=seed + k),
                                 {"mirror_angle_rad": angle}))
     return cases
 
 
 def transparent(rig: RigSpec, seed: int) -> list[StressCase]:
+    """A glass ball, a window pane and a glass block, in textured surroundings."""
     cases = []
     for k in range(3):
         rng = np.random.default_rng([seed, 2, k])
@@ -115,7 +134,7 @@ def transparent(rig: RigSpec, seed: int) -> list[StressCase]:
             {"name": "glass_block", "shape": {"type": "cube"}, "material": _m(lib.glass()),
              "to_world": pose(facing_camera([rng.uniform(-1, 1), 0, -1]), (0.3, 0.3, 0.3),
                               (0.1, 1.2, 6.0))},
-        ]
+        ] + _surroundings(rng)
         cases.append(StressCase(f"transparent_{k}", scene(rig, objs, seed=seed + k)))
     return cases
 

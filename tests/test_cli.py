@@ -12,6 +12,7 @@ import pytest
 from test_spec import EXAMPLE
 
 from render.io import read_exr, read_pfm, read_png
+from render.layers import LAYER_FILES
 from render.masks import Mask, has
 from render.sample import SAMPLE_FILES
 
@@ -29,7 +30,7 @@ def test_render_issue_example_writes_the_sample_layout(tmp_path):
     out = tmp_path / "sample"
     res = cli("render", str(EXAMPLE), "--out", str(out), "--spp", "4")
     assert res.returncode == 0, res.stderr
-    assert sorted(p.name for p in out.iterdir()) == sorted(SAMPLE_FILES)
+    assert sorted(p.name for p in out.iterdir()) == sorted(SAMPLE_FILES + LAYER_FILES)
     im0 = read_png(out / "im0.png")
     assert im0.shape == (240, 320, 3) and im0.dtype == np.uint8
     disp = read_pfm(out / "disp0.pfm")

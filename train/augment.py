@@ -25,7 +25,9 @@ invalid pixel); sparse maps (LiDAR, ``sparse=True``) are scattered: each valid p
 goes to the target pixel containing its scaled centre, with disparity ``d * sx``, and
 where several land on one pixel the largest disparity (nearest surface) wins. Mask
 bits are resampled by nearest neighbour (pixel centres), their VALID bit set to the new
-``valid``.
+``valid``. Layer 2 (``disparity_layer2``, ``valid_layer2``, ``weight_layer2``, where a
+sample has it) follows layer 1: its disparity dense with its own valid map, its weight
+by nearest neighbour, and every crop.
 
 Randomness comes only from the ``numpy.random.Generator`` passed in.
 """
@@ -41,6 +43,7 @@ import torch.nn.functional as F
 import torchvision.transforms.functional as TF
 
 from render.masks import Mask
+from train.datasets.sample import LAYER2_KEYS
 
 #: A dense disparity sample is kept where the valid taps carry this much weight.
 FULL_WEIGHT = 1.0 - 1e-4
@@ -174,6 +177,14 @@ def resize(sample: dict, sx: float, sy: float, sparse: bool = False) -> dict:
             masks = masks[:, _nearest_index(h, nh)][:, :, _nearest_index(w, nw)]
     out = {**sample, "left": images[0], "right": images[1], "disparity": disp * sx,
            "valid": valid, "calib": scale_calib(sample["calib"], sx, sy)}
+    if "disparity_layer2" in sample:
+        if sparse:
+            raise ValueError("sparse ground truth has no layer 2")
+        disp2, valid2 = _resize_dense(sample["disparity_layer2"], sample["valid_layer2"],
+                                      (nh, nw))
+        out["disparity_layer2"], out["valid_layer2"] = disp2 * sx, valid2
+        out["weight_layer2"] = sample["weight_layer2"][:, _nearest_index(h, nh)][
+            :, :, _nearest_index(w, nw)]
     if "ndisp" in sample:
         out["ndisp"] = math.ceil(sample["ndisp"] * sx)
     if masks is not None:
@@ -190,8 +201,8 @@ def crop(sample: dict, top: int, left: int, height: int, width: int, dy: int = 0
         raise ValueError(f"crop {height}x{width} at ({top}, {left}), dy {dy}: outside the "
                          f"{h}x{w} image")
     rows, cols = slice(top, top + height), slice(left, left + width)
-    out = {key: sample[key][:, rows, cols] for key in ("left", "disparity", "valid", "masks")
-           if key in sample}
+    out = {key: sample[key][:, rows, cols] for key in ("left", "disparity", "valid", "masks",
+                                                       *LAYER2_KEYS) if key in sample}
     out["right"] = sample["right"][:, top + dy:top + dy + height, cols]
     return {**sample, **out, "calib": shift_calib(sample["calib"], top, left, top + dy)}
 

@@ -54,12 +54,23 @@ class OptimSection(Strict):
     pct_start: float = Field(default=0.05, gt=0, lt=1)
 
 
+class LossSection(Strict):
+    """The target on mirrors and glass (:mod:`train.loss`, docs/layered-truth.md):
+    ``layered`` is ``layer1``, ``exclude`` or ``layer2`` on the SPECULAR / TRANSPARENT
+    pixels of our corpora (``ours``, ``shards``) whose layer-2 weight is at least
+    ``layer2_min_weight``."""
+
+    layered: Literal["layer1", "exclude", "layer2"] = "layer1"
+    layer2_min_weight: float = Field(default=0.5, ge=0, le=1)
+
+
 class TrainConfig(Strict):
     model: dict[str, Any] = Field(default_factory=lambda: {"backbone": "mobilenetv2_100",
                                                            "train_iters": 4,
                                                            "valid_iters": 8})
     data: DataSection
     optim: OptimSection = Field(default_factory=OptimSection)
+    loss: LossSection = Field(default_factory=LossSection)
     #: Mixed precision on CUDA ("off" always on CPU, where it is ignored).
     amp: Literal["off", "bf16", "fp16"] = "bf16"
     seed: int = 0

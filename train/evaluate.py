@@ -5,7 +5,10 @@ Metrics come from :mod:`train.metrics` over every region the data set supports. 
 benchmark also gets its own headline number (:data:`BENCHMARK_RULE`): KITTI D1-all,
 Middlebury bad 2.0 on non-occluded pixels, ETH3D bad 1.0 on non-occluded pixels,
 SceneFlow EPE, ours EPE (and every mask class), the built-in Motorcycle pair (format
-``builtin``, no occlusion mask ships) bad 2.0 on all valid pixels.
+``builtin``, no occlusion mask ships) bad 2.0 on all valid pixels. Our corpora with
+layer-2 ground truth also get ``layers``: the errors against both layers on their
+SPECULAR and TRANSPARENT pixels, and which one the method follows
+(:class:`train.metrics.LayerAccumulator`).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from scenes.errors import SpecError
 from train import checkpoint
 from train.datasets import KITTI, LOADERS, BuiltinMotorcycle, MiddEval3
 from train.datasets.sample import read_rgb
-from train.metrics import MetricAccumulator
+from train.metrics import LayerAccumulator, MetricAccumulator
 
 #: format -> (region, metric) of the benchmark's own ranking rule.
 BENCHMARK_RULE = {"kitti": ("all", "d1"), "middlebury": ("nocc", "bad_2"),
@@ -155,24 +158,31 @@ def open_dataset(fmt: str, data: Path | None):
         return MiddEval3(data, resolution=found[0])
     if fmt == "kitti":
         return KITTI(data, year=2012 if (data / "training" / "colored_0").is_dir() else 2015)
+    if fmt == "ours":
+        return LOADERS[fmt](data, layers=True)
     return LOADERS[fmt](data)
 
 
 def evaluate(method, data: Path | None, fmt: str, limit: int | None = None) -> dict:
     """Metrics of ``method`` over the samples of ``data`` in layout ``fmt``."""
     dataset = open_dataset(fmt, data)
-    acc = MetricAccumulator()
+    acc, layers = MetricAccumulator(), LayerAccumulator()
     count = len(dataset) if limit is None else min(limit, len(dataset))
     for i in range(count):
         s = dataset[i]
         pred = method(s)[None]
         acc.add(pred, s["disparity"], s["valid"], s.get("masks"))
+        if "disparity_layer2" in s:
+            layers.add(pred, s)
     result = acc.result()
     region, metric = BENCHMARK_RULE[fmt]
-    return {"format": fmt, "data": "scikit-image" if data is None else str(data),
-            "samples": count, "regions": result,
-            "benchmark": {"region": region, "metric": metric,
-                          "value": result.get(region, {}).get(metric)}}
+    out = {"format": fmt, "data": "scikit-image" if data is None else str(data),
+           "samples": count, "regions": result,
+           "benchmark": {"region": region, "metric": metric,
+                         "value": result.get(region, {}).get(metric)}}
+    if layers.sums:
+        out["layers"] = layers.result()
+    return out
 
 
 def markdown_table(results: dict[str, dict]) -> str:
@@ -186,6 +196,27 @@ def markdown_table(results: dict[str, dict]) -> str:
                 continue
             cells = [f"{m['epe']:.3f}"] + [f"{100 * m[c]:.2f}" for c in cols[1:]]
             lines.append(f"| {name} | {region} | {m['n']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n" + layer_table(results)
+
+
+def layer_table(results: dict[str, dict]) -> str:
+    """Rows: method x class with both layers; errors against layer 1 and layer 2 on the
+    same pixels, and the share that follows layer 2 (empty string when no result has
+    layers)."""
+    rows = [(name, cls, m) for name, res in results.items()
+            for cls, m in res.get("layers", {}).items() if m["n"]]
+    if not rows:
+        return ""
+    lines = ["", "Mirrors and glass: errors against layer 1 (the surface) and layer 2 (the "
+             "virtual surface seen in it) on the same pixels.", "",
+             "| method | class | pixels | EPE L1 | EPE L2 | bad 2 % L1 | bad 2 % L2 | "
+             "follows L2 % (of separated) |", "|---|---|---|---|---|---|---|---|"]
+    for name, cls, m in rows:
+        follows = "-" if m["follows_layer2"] is None else (
+            f"{100 * m['follows_layer2']:.1f} ({m['separated']})")
+        lines.append(f"| {name} | {cls} | {m['n']} | {m['layer1']['epe']:.3f} | "
+                     f"{m['layer2']['epe']:.3f} | {100 * m['layer1']['bad_2']:.2f} | "
+                     f"{100 * m['layer2']['bad_2']:.2f} | {follows} |")
     return "\n".join(lines) + "\n"
 
 

@@ -29,25 +29,32 @@ from train import checkpoint, distributed
 from train.augment import AugmentConfig, Augmentor
 from train.config import TrainConfig
 from train.datasets import LOADERS, STREAMS, Mixture, ShardStream, collate
-from train.loss import disparity_loss
+from train.loss import LayeredTarget, disparity_loss
 
 #: Augmentation that only crops (``data.augment: false``): no scale, colour or eraser.
 CROP_ONLY = {"min_scale": 0.0, "max_scale": 0.0, "stretch_prob": 0.0, "brightness": 0.0,
              "contrast": 0.0, "saturation": (1.0, 1.0), "hue": 0.0, "gamma": (1.0, 1.0),
              "eraser_prob": 0.0, "max_jitter": 0}
+#: Formats with layer-2 ground truth (``loss.layered``).
+LAYERED_FORMATS = ("ours", "shards")
 
 
 def training_set(cfg: TrainConfig) -> Mixture | ShardStream:
     """The weighted mixture of the configured sources, augmented and cropped (a streamed
-    source, always the only one, is returned as its stream)."""
+    source, always the only one, is returned as its stream); our corpora's target on
+    mirrors and glass follows ``cfg.loss`` (:class:`train.loss.LayeredTarget`)."""
     sources = []
     for src in cfg.data.train:
         aug = AugmentConfig(crop=tuple(cfg.data.crop), sparse=src.format == "kitti",
                             **({} if cfg.data.augment else CROP_ONLY))
+        transform, extra = Augmentor(aug), {}
+        if src.format in LAYERED_FORMATS and cfg.loss.layered != "layer1":
+            transform = LayeredTarget(cfg.loss.layered, cfg.loss.layer2_min_weight, transform)
+            extra = {"layers": True}
         if src.format in STREAMS:  # alone (train.config.DataSection); path may be a URL
-            return STREAMS[src.format](src.path, transform=Augmentor(aug), seed=cfg.seed)
-        sources.append(LOADERS[src.format](Path(src.path), transform=Augmentor(aug),
-                                           seed=cfg.seed))
+            return STREAMS[src.format](src.path, transform=transform, seed=cfg.seed, **extra)
+        sources.append(LOADERS[src.format](Path(src.path), transform=transform,
+                                           seed=cfg.seed, **extra))
     length = cfg.data.samples_per_epoch or sum(len(s) for s in sources)
     return Mixture(sources, [s.weight for s in cfg.data.train], length, seed=cfg.seed)
 

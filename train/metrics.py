@@ -18,6 +18,13 @@ Regions, always intersected with ``valid`` (pixels with ground truth):
   ``transparent``, ``thin``, ``edge``, ``particle``, ``low_visibility``,
   ``textureless``. Without ``masks`` only ``all`` is reported (occlusion unknown).
 
+Layers (our corpora with layer-2 ground truth, :class:`LayerAccumulator`): on the
+``specular`` and ``transparent`` pixels where both layers are ground truth, the metrics
+against layer 1 (the mirror or the glass itself) and against layer 2 (the virtual
+surface seen in it) over the same pixels, and ``follows_layer2``: among those where the
+layers lie more than :data:`LAYER_SEPARATION_PX` apart (``separated`` of them), the
+fraction where the prediction is closer to layer 2 than to layer 1.
+
 A region with no pixel reports ``n = 0`` and ``None`` for every metric (never NaN).
 Over a data set, :class:`MetricAccumulator` pools pixels of all images (sums of errors
 and counts), as KITTI's devkit does, rather than averaging per-image numbers.
@@ -91,3 +98,43 @@ class MetricAccumulator:
     def result(self) -> dict[str, dict]:
         """Region -> metrics as in :func:`disparity_metrics`."""
         return {name: summarise(s) for name, s in self.sums.items()}
+
+
+#: The classes of the layer comparison.
+LAYER_CLASSES = {"specular": Mask.SPECULAR, "transparent": Mask.TRANSPARENT}
+#: Layers closer than this (pixels) are not told apart by ``follows_layer2``.
+LAYER_SEPARATION_PX = 1.0
+
+
+class LayerAccumulator:
+    """Pixel-pooled errors against both layers (module docstring, "Layers")."""
+
+    def __init__(self) -> None:
+        self.sums: dict[str, dict] = {}
+
+    def add(self, pred: torch.Tensor, sample: dict) -> None:
+        """One prediction (``(1, H, W)`` pixels) and its sample with ``masks`` and the
+        layer-2 keys (:func:`train.datasets.sample.add_layer2`)."""
+        gt, gt2 = sample["disparity"], sample["disparity_layer2"]
+        both = sample["valid"].bool() & sample["valid_layer2"].bool()
+        separated = (gt - gt2).abs() > LAYER_SEPARATION_PX
+        closer = (pred - gt2).abs() < (pred - gt).abs()
+        for name, bit in LAYER_CLASSES.items():
+            region = both & ((sample["masks"] & int(bit)) != 0)
+            total = self.sums.setdefault(name, {"separated": 0, "closer": 0, "layer1": {},
+                                                "layer2": {}})
+            for layer, target in (("layer1", gt), ("layer2", gt2)):
+                for key, value in error_sums(pred, target, region).items():
+                    total[layer][key] = total[layer].get(key, 0.0) + value
+            total["separated"] += int((region & separated).sum())
+            total["closer"] += int((region & separated & closer).sum())
+
+    def result(self) -> dict[str, dict]:
+        """Class -> ``{"n", "layer1", "layer2", "separated", "follows_layer2"}``."""
+        out = {}
+        for name, s in self.sums.items():
+            sep = s["separated"]
+            out[name] = {"n": int(s["layer1"]["n"]), "layer1": summarise(s["layer1"]),
+                         "layer2": summarise(s["layer2"]), "separated": sep,
+                         "follows_layer2": s["closer"] / sep if sep else None}
+        return out

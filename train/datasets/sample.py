@@ -13,6 +13,10 @@ A sample is a plain dict (so that ``torch.utils.data.default_collate`` batches i
 * ``masks`` (only where the source knows mask classes): ``(1, H, W)`` int32 bits of
   :class:`render.masks.Mask`.
 * ``name``: str, ``"<source>/<sample id>"``.
+* ``disparity_layer2``, ``valid_layer2``, ``weight_layer2`` (only our corpora, when
+  asked for: ``layers=True``): ``(1, H, W)`` float32 layer-2 disparity of the left view
+  (0 where invalid), bool where it is valid, float32 weight in [0, 1]
+  (:mod:`render.layers`: the virtual surface seen in mirrors and through glass).
 * ``ndisp`` (only where the source states one): int, the disparity search range in
   pixels (Middlebury / ETH3D ``calib.txt`` ``ndisp``; ours the sample's ``calib.txt``
   bound ``ceil(max d) + 1``); scaled with the image by a resize. The SGBM baseline
@@ -35,6 +39,8 @@ from render.rig import PIXEL_CENTRE_OFFSET, StereoRig
 from scenes.errors import SpecError
 
 CALIB_KEYS = ("K0", "K1", "R", "T")
+#: The optional keys of layer 2 (:func:`add_layer2`).
+LAYER2_KEYS = ("disparity_layer2", "valid_layer2", "weight_layer2")
 
 
 def read_rgb(path: Path) -> np.ndarray:
@@ -128,6 +134,20 @@ def make_sample(name: str, left: np.ndarray, right: np.ndarray, disparity: np.nd
     if masks is not None:
         sample["masks"] = torch.from_numpy(np.asarray(masks, np.int32)[None].copy())
     return sample
+
+
+def add_layer2(sample: dict, disparity: np.ndarray, valid: np.ndarray,
+               weight: np.ndarray) -> None:
+    """Put the left view's layer 2 into ``sample``: ``(H, W)`` disparity (pixels), valid
+    (bool) and weight, the shapes of ``sample["disparity"]``."""
+    if disparity.shape != tuple(sample["disparity"].shape[-2:]):
+        raise SpecError(f"{sample['name']}: layer-2 size {disparity.shape} differs from the "
+                        f"disparity's {tuple(sample['disparity'].shape[-2:])}")
+    valid = np.asarray(valid, bool) & np.isfinite(disparity)
+    arrays = (np.where(valid, disparity, 0).astype(np.float32), valid,
+              np.asarray(weight, np.float32))
+    sample.update({key: torch.from_numpy(a[None].copy())
+                   for key, a in zip(LAYER2_KEYS, arrays, strict=True)})
 
 
 def collate(samples: Sequence[dict]) -> dict:

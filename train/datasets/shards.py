@@ -43,7 +43,7 @@ from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 from render.shards import INDEX, parse_index
 from scenes.errors import SpecError
 from train.datasets.base import Transform
-from train.datasets.ours import DECODED_FILES, decode_ours
+from train.datasets.ours import DECODED_FILES, LAYER_DECODED, decode_ours
 from train.formats import is_url
 
 #: Samples held by each worker's shuffle buffer (raw bytes of DECODED_FILES only).
@@ -98,7 +98,8 @@ def round_robin(counts: list[int], k: int) -> tuple[list[int], int]:
 class ShardStream(IterableDataset):
     """The samples of a shard set as a stream (module docstring), in the sample format
     of :mod:`train.datasets.sample`, with the folder loader's decoding
-    (:func:`train.datasets.ours.decode_ours`) and names ``"ours/<dataset>/<id>"``.
+    (:func:`train.datasets.ours.decode_ours`; ``layers`` also decodes layer 2) and names
+    ``"ours/<dataset>/<id>"``.
 
     The rank and world size come from ``torch.distributed`` when it is initialised
     (else 0 and 1); :meth:`configure` sets them, the workers and the batch size
@@ -106,7 +107,7 @@ class ShardStream(IterableDataset):
     """
 
     def __init__(self, root: str | Path, transform: Transform | None = None, seed: int = 0,
-                 buffer: int = DEFAULT_BUFFER) -> None:
+                 buffer: int = DEFAULT_BUFFER, layers: bool = False) -> None:
         root = str(root)
         if root.endswith(".json"):
             index_url, base = root, root.rpartition("/")[0] or "."
@@ -123,6 +124,7 @@ class ShardStream(IterableDataset):
         self.position = {key: i for i, key in
                          enumerate(k for s in index["shards"] for k in s["keys"])}
         self.transform, self.seed, self.buffer = transform, seed, buffer
+        self.layers = layers
         self.epoch, self.skip, self.rotate = 0, {}, 0
         ddp = dist.is_available() and dist.is_initialized()
         self.rank = dist.get_rank() if ddp else 0
@@ -172,7 +174,7 @@ class ShardStream(IterableDataset):
         """(position, webdataset sample with the decoded fields as bytes) in shard order."""
         from webdataset.tariterators import tarfile_samples
 
-        keep = set(DECODED_FILES)
+        keep = set(DECODED_FILES) | (set(LAYER_DECODED) if self.layers else set())
         for sample in tarfile_samples([{"url": self.urls[k]} for k in shards],
                                       select_files=lambda f: f.partition(".")[2] in keep):
             pos = self.position.get(sample["__key__"])
@@ -192,7 +194,7 @@ class ShardStream(IterableDataset):
         stream = shuffled(self._raw(order), self.buffer, rng)
         for pos, raw in islice(stream, self.skip.get(w, 0), None):
             sample = decode_ours(f"ours/{self.name}/{raw['__key__']}", raw,
-                                 f"{raw['__url__']}:{raw['__key__']}")
+                                 f"{raw['__url__']}:{raw['__key__']}", self.layers)
             if self.transform is not None:
                 sample = self.transform(sample, np.random.default_rng((self.seed, self.epoch,
                                                                        pos)))
