@@ -4,19 +4,29 @@
 
 * quickstart.png: the README example (docs/examples/two-objects.json) at 64 spp.
 * stress_*.png, family_*.png: contact sheets for docs/scenes.md (small renders).
+* miscalibration_flow.png: the flow field of a perturbed rig (docs/mis-rectification.md).
+
+``python docs/make_figures.py NAME...`` makes only the named figures (quickstart,
+scenes, miscalibration).
 """
 
 from __future__ import annotations
 
 import json
+import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.figure import Figure
 from PIL import Image
 
-from render.api import generate, render_file, render_stress
+from render.api import generate, render_file, render_sample, render_stress
+from render.io import read_pfm, read_png
 from render.preview import contact_sheet
-from scenes.families import FAMILIES
+from scenes.families import FAMILIES, load_family_config, sample_scene
+from scenes.spec import SceneSpec
 from scenes.stress import SUITES
 
 DOCS = Path(__file__).resolve().parent
@@ -57,10 +67,55 @@ def scene_sheets(tmp: Path) -> None:
         dataset_sheet(tmp / family, IMAGES / f"family_{family}.png")
 
 
+def miscalibration_flow(tmp: Path) -> None:
+    """A flying sample whose right camera is off (pitch 1, roll 1 degree, focal +1 %,
+    cy + 1 px): left, true right image, flow0 dy, and flow0 - (-disp0, 0) as arrows."""
+    cfg = load_family_config(DOCS.parent / "configs" / "families" / "flying.yaml")
+    cfg = cfg.model_copy(update={"rig": cfg.rig.model_copy(update={"width": 160,
+                                                                     "height": 120})})
+    scene = sample_scene(cfg, 1, 0)[0].to_dict()
+    scene["rig"]["miscalibration"] = {"pitch": 1.0, "roll": 1.0, "focal_scale": 0.01,
+                                      "cy_offset": 1.0}
+    sample = tmp / "miscalibrated"
+    render_sample(SceneSpec.from_dict(scene), sample, spp=16)
+    flow, disp = read_pfm(sample / "flow0.pfm"), read_pfm(sample / "disp0.pfm")
+    valid = flow[..., 2] > 0
+    fig = Figure(figsize=(10.4, 2.3), dpi=90)
+    axes = fig.subplots(1, 4)
+    for ax, name, title in ((axes[0], "im0.png", "left"),
+                            (axes[1], "im1.png", "right (true camera)")):
+        ax.imshow(read_png(sample / name))
+        ax.set_title(title, fontsize=9)
+    dy = np.where(valid, flow[..., 1], np.nan)
+    cmap = colormaps["viridis"].with_extremes(bad="0.85")
+    shown = axes[2].imshow(dy, cmap=cmap)
+    axes[2].set_title("flow0 dy (px; grey: not valid)", fontsize=9)
+    fig.colorbar(shown, ax=axes[2], fraction=0.046, pad=0.02)
+    axes[3].imshow(read_png(sample / "im0.png"), alpha=0.5)
+    v, u = np.mgrid[6:120:12, 6:160:12]
+    keep = valid[v, u]
+    ex, ey = flow[..., 0] + disp, flow[..., 1]
+    axes[3].quiver(u[keep], v[keep], ex[v, u][keep], ey[v, u][keep], color="red",
+                   angles="xy", scale_units="xy", scale=1 / 2, width=0.006)
+    axes[3].set_title("flow0 - (-disp0, 0), drawn 2x", fontsize=9)
+    for ax in axes:
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.tight_layout()
+    fig.savefig(IMAGES / "miscalibration_flow.png")
+
+
 if __name__ == "__main__":
-    quickstart()
+    chosen = set(sys.argv[1:]) or {"quickstart", "scenes", "miscalibration"}
+    before = {png: png.stat().st_mtime_ns for png in IMAGES.glob("*.png")}
+    if "quickstart" in chosen:
+        quickstart()
     with tempfile.TemporaryDirectory() as tmp:
-        scene_sheets(Path(tmp))
+        if "scenes" in chosen:
+            scene_sheets(Path(tmp))
+        if "miscalibration" in chosen:
+            miscalibration_flow(Path(tmp))
     for png in IMAGES.glob("*.png"):
-        shrink(png)
+        if before.get(png) != png.stat().st_mtime_ns:  # only what this run wrote
+            shrink(png)
     print(f"wrote {IMAGES}")

@@ -69,11 +69,12 @@ def render_sample(spec: SceneSpec, out: Path, base_dir: Path | None = None,
     linear = tuple(images_from.denoised(v, x) for v, x in enumerate(linear))  # render.denoise
     t2 = time.perf_counter()
     truths = (renderer.truth(0), renderer.truth(1))
+    flow = renderer.flow()  # None for a perfect rig
     t3 = time.perf_counter()
-    images, linear = develop(spec, renderer.rig, linear, truths)
+    images, linear = develop(spec, renderer.rig, linear, renderer.imaged(truths))
     t4 = time.perf_counter()
     atomic_folder(out, lambda tmp: write_sample_files(
-        tmp, spec, renderer.rig, images, truths, linear if linear_exr else None),
+        tmp, spec, renderer.rig, images, truths, linear if linear_exr else None, flow),
         overwrite=overwrite)
     t5 = time.perf_counter()
     # developing (fog, exposure, sensor) counts with the images

@@ -14,7 +14,9 @@ sizes of ``calib.json``; and two ground-truth QA measures:
   im1 sampled at x - disp0 on diffuse, non-occluded, non-edge pixels without particles
   or fog; it must be below :data:`WARP_MAX_LEVELS` and below the error of the same warp
   shifted by 2 px (times 1.1, so a misaligned ground truth fails where texture allows
-  telling, while MC noise on textureless surfaces does not).
+  telling, while MC noise on textureless surfaces does not). A miscalibrated sample
+  (``flow0.pfm``) is warped through its true correspondence (x + dx, y + dy) instead,
+  on the pixels where that is valid.
 """
 
 from __future__ import annotations
@@ -49,9 +51,10 @@ class SampleCheck:
         return not self.problems
 
 
-def _sample_at(img: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Bilinear samples of (H, W[, C]) ``img`` at column positions ``x`` (H, W), rows same."""
-    v = np.mgrid[0:x.shape[0], 0:x.shape[1]][0].astype(np.float64)
+def _sample_at(img: np.ndarray, x: np.ndarray, y: np.ndarray | None = None) -> np.ndarray:
+    """Bilinear samples of (H, W[, C]) ``img`` at column positions ``x`` (H, W) and row
+    positions ``y`` (H, W; default: each pixel's own row), pixel-index units."""
+    v = np.mgrid[0:x.shape[0], 0:x.shape[1]][0].astype(np.float64) if y is None else y
     if img.ndim == 2:
         return ndimage.map_coordinates(img, [v, x], order=1, mode="nearest")
     return np.stack([ndimage.map_coordinates(img[..., c], [v, x], order=1, mode="nearest")
@@ -76,13 +79,20 @@ def ground_truth_qa(folder: Path) -> tuple[float | None, float | None, float | N
     lr = float(np.mean(gap[good] < LR_TOLERANCE_PX))
     material = read_exr(folder / "depth0.exr")["material"]
     lambert = good & (material == MaterialClass.DIFFUSE) & (
-        (m0 & (Mask.PARTICLE | Mask.LOW_VISIBILITY)) == 0) & (x1 <= w - 3)
+        (m0 & (Mask.PARTICLE | Mask.LOW_VISIBILITY)) == 0)
+    y1 = None
+    if (folder / "flow0.pfm").is_file():  # miscalibrated: the true correspondence
+        flow = read_pfm(folder / "flow0.pfm").astype(np.float64)
+        x1 = np.mgrid[0:h, 0:w][1] + flow[..., 0]
+        y1 = rows + flow[..., 1]
+        lambert &= (flow[..., 2] > 0) & (y1 >= 0) & (y1 <= h - 1) & (x1 >= 0)
+    lambert &= x1 <= w - 3
     if lambert.sum() < 50:
         return lr, None, None
     im0 = read_png(folder / "im0.png").astype(np.float64)
     im1 = read_png(folder / "im1.png").astype(np.float64)
-    err = float(np.abs(_sample_at(im1, x1) - im0)[lambert].mean())
-    shifted = float(np.abs(_sample_at(im1, x1 + 2.0) - im0)[lambert].mean())
+    err = float(np.abs(_sample_at(im1, x1, y1) - im0)[lambert].mean())
+    shifted = float(np.abs(_sample_at(im1, x1 + 2.0, y1) - im0)[lambert].mean())
     return lr, err, shifted
 
 
@@ -110,7 +120,9 @@ def check_contents(folder: Path, res: SampleCheck) -> SampleCheck:
                                    ("masks0.png", size, np.uint16),
                                    ("masks1.png", size, np.uint16),
                                    ("disp0.pfm", size, np.float32),
-                                   ("disp1.pfm", size, np.float32)):
+                                   ("disp1.pfm", size, np.float32),
+                                   *([("flow0.pfm", (*size, 3), np.float32)]
+                                     if (folder / "flow0.pfm").is_file() else [])):
             arr = read_pfm(folder / name) if name.endswith(".pfm") else read_png(folder / name)
             if arr.shape != shape or arr.dtype != dtype:
                 res.problems.append(f"{name} is {arr.dtype}{list(arr.shape)}, "

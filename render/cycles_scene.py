@@ -383,7 +383,7 @@ def _camera(bpy, scene, rig: StereoRig, view: int):
     w, h = rig.width, rig.height
     cam = bpy.data.cameras.new(f"cam{view}")
     cam.type, cam.sensor_fit, cam.sensor_width = "PERSP", "HORIZONTAL", SENSOR_WIDTH_MM
-    cam.lens = rig.fx * SENSOR_WIDTH_MM / w
+    cam.lens = k[0, 0] * SENSOR_WIDTH_MM / w
     cam.shift_x = (w / 2.0 - k[0, 2]) / w
     cam.shift_y = (k[1, 2] - h / 2.0) / w
     cam.clip_start, cam.clip_end = CLIP_START, CLIP_END

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +12,13 @@ from render.mitsuba_env import mitsuba
 from render.mitsuba_scene import build_scene, surface_keys
 from render.raycast import RayCaster
 from render.rig import StereoRig
-from render.truth import SurfaceTable, ViewTruth, view_truth
+from render.truth import (
+    SurfaceTable,
+    ViewTruth,
+    correspondence_flow,
+    view_transmittance,
+    view_truth,
+)
 from scenes.spec import SceneSpec
 
 
@@ -95,5 +102,23 @@ class MitsubaRenderer:
         return denoise(radiance, *self.render_aovs(view, spp))
 
     def truth(self, view: int) -> ViewTruth:
-        return view_truth(self.caster, self.rig, view, self.table, self.particles[view],
-                          self.spec.fog)
+        """Ground truth of ``view`` for the nominal rig (what a perfect rig would give;
+        the rig itself when it is not miscalibrated)."""
+        return view_truth(self.caster, self.rig.nominal(), view, self.table,
+                          self.particles[view], self.spec.fog)
+
+    def flow(self) -> np.ndarray | None:
+        """``flow0`` (H, W, 3) float32 under the true geometry
+        (:func:`render.truth.correspondence_flow`), or None for a perfect rig."""
+        if self.rig.miscalibration is None:
+            return None
+        return correspondence_flow(self.caster, self.rig)
+
+    def imaged(self, truths: tuple[ViewTruth, ViewTruth]) -> tuple[ViewTruth, ViewTruth]:
+        """``truths`` as the images see them, for developing (fog compositing): for a
+        miscalibrated rig with fog, the right view's transmittance along the true right
+        camera's rays; otherwise ``truths`` unchanged."""
+        if self.rig.miscalibration is None or self.spec.fog is None:
+            return truths
+        t1 = view_transmittance(self.caster, self.rig, 1, self.spec.fog)
+        return truths[0], replace(truths[1], transmittance=t1)

@@ -61,7 +61,7 @@ def sensor_dict(rig: StereoRig, view: int, spp: int) -> dict:
     w, h = rig.width, rig.height
     return {
         "type": "perspective",
-        "fov": math.degrees(2.0 * math.atan(w / (2.0 * rig.fx))),
+        "fov": math.degrees(2.0 * math.atan(w / (2.0 * k[0, 0]))),
         "fov_axis": "x",
         "principal_point_offset_x": (w / 2.0 - k[0, 2]) / w,
         "principal_point_offset_y": (h / 2.0 - k[1, 2]) / h,

@@ -6,6 +6,12 @@ camera rays to those continuous coordinates. ``X1 = R @ X0 + T`` maps a point fr
 left (reference) camera frame into the right camera frame; for our rectified rigs
 ``R = I`` and ``T = (-B, 0, 0)``. ``doffs = cx1 - cx0``.
 
+A rig may be miscalibrated (``RigMiscalibration``): its true right camera is rotated,
+has another focal length and principal point than the nominal (believed) one. A
+:class:`StereoRig`'s ``K1``, ``R``, ``T`` are then the true ones, which render the images;
+:meth:`StereoRig.nominal` is the rectified rig that the calibration believes in, and
+``calib.json`` holds that one in its usual keys and the true one under ``true``.
+
 Middlebury's ``calib.txt`` uses 0-based pixel-centre coordinates (the centre of the first
 pixel is at 0) and a baseline in millimetres; the reader and writer convert, so that
 ``cx`` here is always in our continuous convention and ``baseline`` in metres.
@@ -15,13 +21,15 @@ from __future__ import annotations
 
 import json
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+from pydantic import ValidationError
+from scipy.spatial.transform import Rotation
 
 from scenes.errors import SpecError
-from scenes.spec import RigSpec
+from scenes.spec import RigMiscalibration, RigSpec, format_validation_error
 
 #: Offset between Middlebury/OpenCV 0-based pixel-centre coordinates and ours.
 PIXEL_CENTRE_OFFSET = 0.5
@@ -29,16 +37,18 @@ PIXEL_CENTRE_OFFSET = 0.5
 
 @dataclass(frozen=True)
 class StereoRig:
-    """A rectified pinhole stereo pair.
+    """A pinhole stereo pair: rectified, or a rectified one whose right camera is off.
 
     Attributes:
         width, height: image size in pixels.
-        fx, fy: focal lengths in pixels (same for both views).
+        fx, fy: nominal focal lengths in pixels (the left camera's, and the nominal right's).
         cx, cy: principal point of the left view, continuous pixel coordinates.
         baseline: distance between the optical centres in metres (> 0); the right
             camera sits at +baseline along the left camera's x axis.
-        doffs: cx1 - cx0 in pixels (the right view's principal point is cx + doffs).
+        doffs: cx1 - cx0 in pixels (the nominal right principal point is cx + doffs).
         to_world: (4, 4) camera-to-world transform of the left camera, OpenCV axes.
+        miscalibration: how the true right camera departs from the nominal one (None or
+            all zero: a perfect, rectified rig).
     """
 
     width: int
@@ -50,16 +60,24 @@ class StereoRig:
     baseline: float
     doffs: float = 0.0
     to_world: np.ndarray = None  # type: ignore[assignment]
+    miscalibration: RigMiscalibration | None = None
 
     def __post_init__(self) -> None:
         m = np.eye(4) if self.to_world is None else np.asarray(self.to_world, float)
         object.__setattr__(self, "to_world", m)
+        if self.miscalibration is not None and self.miscalibration.is_zero:
+            object.__setattr__(self, "miscalibration", None)
 
     @classmethod
     def from_spec(cls, spec: RigSpec) -> StereoRig:
-        """Build from the validated scene-description rig."""
+        """Build from the validated scene-description rig (its miscalibration included)."""
         return cls(spec.width, spec.height, spec.fx, spec.fy, spec.cx, spec.cy,
-                   spec.baseline, spec.doffs, np.asarray(spec.to_world, float))
+                   spec.baseline, spec.doffs, np.asarray(spec.to_world, float),
+                   spec.miscalibration)
+
+    def nominal(self) -> StereoRig:
+        """The rig as its calibration believes it: rectified, no miscalibration."""
+        return self if self.miscalibration is None else replace(self, miscalibration=None)
 
     # ----------------------------------------------------------------- matrices
     @property
@@ -69,18 +87,33 @@ class StereoRig:
 
     @property
     def K1(self) -> np.ndarray:
-        """(3, 3) right intrinsics: principal point shifted by doffs."""
-        return np.array([[self.fx, 0, self.cx + self.doffs], [0, self.fy, self.cy], [0, 0, 1.0]])
+        """(3, 3) right intrinsics: principal point shifted by doffs; when miscalibrated,
+        focal lengths times (1 + focal_scale) and cy + cy_offset."""
+        m = self.miscalibration
+        s, dy = (0.0, 0.0) if m is None else (m.focal_scale, m.cy_offset)
+        return np.array([[self.fx * (1 + s), 0, self.cx + self.doffs],
+                         [0, self.fy * (1 + s), self.cy + dy], [0, 0, 1.0]])
+
+    @property
+    def right_rotation(self) -> np.ndarray:
+        """(3, 3) axes of the true right camera in the nominal right frame:
+        Rz(roll) @ Ry(yaw) @ Rx(pitch) (identity for a perfect rig)."""
+        m = self.miscalibration
+        if m is None:
+            return np.eye(3)
+        return Rotation.from_euler("ZYX", [m.roll, m.yaw, m.pitch], degrees=True).as_matrix()
 
     @property
     def R(self) -> np.ndarray:
-        """(3, 3) rotation left -> right camera frame (identity: rectified)."""
-        return np.eye(3)
+        """(3, 3) rotation left -> right camera frame (identity when rectified)."""
+        return self.right_rotation.T
 
     @property
     def T(self) -> np.ndarray:
-        """(3,) translation left -> right camera frame in metres: (-B, 0, 0)."""
-        return np.array([-self.baseline, 0.0, 0.0])
+        """(3,) translation left -> right camera frame in metres: R @ (-B, 0, 0), so the
+        right optical centre stays at (B, 0, 0) in the left frame."""
+        nominal = np.array([-self.baseline, 0.0, 0.0])
+        return nominal if self.miscalibration is None else self.R @ nominal
 
     def camera_to_world(self, view: int) -> np.ndarray:
         """(4, 4) camera-to-world transform (OpenCV axes) of view 0 (left) or 1 (right)."""
@@ -112,11 +145,16 @@ class StereoRig:
 
     # ------------------------------------------------------------------ files
     def to_calib_dict(self) -> dict:
-        """Everything ``calib.json`` holds (JSON-ready lists, metres and pixels)."""
-        return {
+        """Everything ``calib.json`` holds (JSON-ready lists, metres and pixels).
+
+        The usual keys hold the nominal (believed) calibration; a miscalibrated rig adds
+        ``true``: the true ``K0``, ``K1``, ``R``, ``T`` and the ``miscalibration`` itself.
+        """
+        n = self.nominal()
+        out = {
             "width": self.width, "height": self.height,
-            "K0": self.K0.tolist(), "K1": self.K1.tolist(),
-            "R": self.R.tolist(), "T": self.T.tolist(),
+            "K0": n.K0.tolist(), "K1": n.K1.tolist(),
+            "R": n.R.tolist(), "T": n.T.tolist(),
             "baseline": self.baseline, "doffs": self.doffs,
             "dist0": [0.0] * 5, "dist1": [0.0] * 5,
             "to_world": self.to_world.tolist(),
@@ -128,16 +166,30 @@ class StereoRig:
                 "units": "metres, pixels",
             },
         }
+        if self.miscalibration is not None:
+            out["conventions"]["true"] = ("the true cameras, which rendered the images; the "
+                                          "keys above are the nominal calibration")
+            out["true"] = {"K0": self.K0.tolist(), "K1": self.K1.tolist(),
+                           "R": self.R.tolist(), "T": self.T.tolist(),
+                           "miscalibration": self.miscalibration.model_dump(mode="json")}
+        return out
 
     @classmethod
     def from_calib_dict(cls, data: dict) -> StereoRig:
-        """Inverse of :meth:`to_calib_dict` (rectified rigs only)."""
+        """Inverse of :meth:`to_calib_dict`: the nominal keys must be rectified; a
+        ``true`` block's ``miscalibration`` comes back too."""
         k0, k1 = np.asarray(data["K0"], float), np.asarray(data["K1"], float)
         if not np.allclose(np.asarray(data["R"], float), np.eye(3)):
             raise SpecError("calib.json: R is not the identity; StereoRig is rectified only")
+        true = data.get("true", {}).get("miscalibration")
+        try:
+            miscalibration = None if true is None else RigMiscalibration.model_validate(true)
+        except ValidationError as exc:
+            raise SpecError(format_validation_error(exc, "calib.json: true.miscalibration")
+                            ) from None
         return cls(int(data["width"]), int(data["height"]), k0[0, 0], k0[1, 1], k0[0, 2],
                    k0[1, 2], float(data["baseline"]), float(k1[0, 2] - k0[0, 2]),
-                   np.asarray(data.get("to_world", np.eye(4)), float))
+                   np.asarray(data.get("to_world", np.eye(4)), float), miscalibration)
 
     def write_calib_json(self, path: Path) -> None:
         Path(path).write_text(json.dumps(self.to_calib_dict(), indent=2) + "\n")
@@ -147,12 +199,14 @@ class StereoRig:
         return cls.from_calib_dict(json.loads(Path(path).read_text()))
 
     def to_calib_txt(self, ndisp: int | None = None) -> str:
-        """Middlebury ``calib.txt`` text: 0-based principal points, baseline in mm."""
+        """Middlebury ``calib.txt`` text of the nominal calibration: 0-based principal
+        points, baseline in mm."""
         def cam(k: np.ndarray) -> str:
             cx, cy = k[0, 2] - PIXEL_CENTRE_OFFSET, k[1, 2] - PIXEL_CENTRE_OFFSET
             return f"[{k[0, 0]:.6f} 0 {cx:.6f}; 0 {k[1, 1]:.6f} {cy:.6f}; 0 0 1]"
 
-        lines = [f"cam0={cam(self.K0)}", f"cam1={cam(self.K1)}", f"doffs={self.doffs:.6f}",
+        n = self.nominal()
+        lines = [f"cam0={cam(n.K0)}", f"cam1={cam(n.K1)}", f"doffs={self.doffs:.6f}",
                  f"baseline={self.baseline * 1000.0:.6f}", f"width={self.width}",
                  f"height={self.height}"]
         if ndisp is not None:

@@ -37,13 +37,18 @@ def depth_channels(t: ViewTruth) -> dict[str, np.ndarray]:
 def write_sample_files(folder: Path, spec: SceneSpec, rig: StereoRig,
                        images: tuple[np.ndarray, np.ndarray],
                        truths: tuple[ViewTruth, ViewTruth],
-                       linear: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+                       linear: tuple[np.ndarray, np.ndarray] | None = None,
+                       flow: np.ndarray | None = None) -> None:
     """Write every file of one sample into an existing, empty ``folder``.
 
     Args:
+        rig: the rig that rendered the images (``calib.json`` gets its nominal
+            calibration, and its true one when it is miscalibrated).
         images: the two (H, W, 3) uint8 sRGB images (after the sensor model).
-        truths: the two views' ground truth.
+        truths: the two views' ground truth (of the nominal rig).
         linear: optional (H, W, 3) float32 linear radiance per view for im*.exr.
+        flow: optional (H, W, 3) float32 left-to-right correspondence (dx, dy, valid)
+            under the true geometry, for ``flow0.pfm`` (miscalibrated rigs only).
     """
     for view in (0, 1):
         write_png_rgb(folder / f"im{view}.png", images[view])
@@ -55,6 +60,8 @@ def write_sample_files(folder: Path, spec: SceneSpec, rig: StereoRig,
         write_png_u16(folder / f"masks{view}.png", truths[view].masks)
         if truths[view].transmittance is not None:
             write_exr(folder / f"transmittance{view}.exr", {"T": truths[view].transmittance})
+    if flow is not None:
+        write_pfm(folder / "flow0.pfm", flow)
     write_png_u8(folder / "mask0nocc.png", nocc_from_masks(truths[0].masks))
     rig.write_calib_json(folder / "calib.json")
     valid = np.isfinite(truths[0].depth)

@@ -126,16 +126,24 @@ def _edge_mask(caster: RayCaster, rig: StereoRig, view: int) -> np.ndarray:
     return hi - lo > EDGE_SPREAD_PX
 
 
+def project(rig: StereoRig, view: int, points: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(N,) camera-z depth and continuous pixel coordinates u, v of world ``points``
+    (N, 3) in camera ``view`` (u, v mean nothing where z <= 0)."""
+    c2w = rig.camera_to_world(view)
+    cam = (points - c2w[:3, 3]) @ c2w[:3, :3]  # world -> camera frame
+    with np.errstate(divide="ignore", invalid="ignore"):
+        proj = cam @ rig.K(view).T
+        return cam[:, 2], proj[:, 0] / proj[:, 2], proj[:, 1] / proj[:, 2]
+
+
 def _visibility_bits(caster: RayCaster, rig: StereoRig, view: int, points: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray]:
     """OUT_OF_VIEW and OCCLUDED (N,) bool for world points seen by ``view``."""
     other = 1 - view
     c2w = rig.camera_to_world(other)
-    cam = (points - c2w[:3, 3]) @ c2w[:3, :3]  # world -> other camera frame
-    with np.errstate(divide="ignore", invalid="ignore"):
-        proj = cam @ rig.K(other).T
-        u, v = proj[:, 0] / proj[:, 2], proj[:, 1] / proj[:, 2]
-    inside = (cam[:, 2] > 0) & (u >= 0) & (u < rig.width) & (v >= 0) & (v < rig.height)
+    z, u, v = project(rig, other, points)
+    inside = (z > 0) & (u >= 0) & (u < rig.width) & (v >= 0) & (v < rig.height)
     out_of_view = ~inside
     occluded = np.zeros(len(points), dtype=bool)
     idx = np.nonzero(inside)[0]
@@ -203,3 +211,39 @@ def view_truth(caster: RayCaster, rig: StereoRig, view: int, table: SurfaceTable
         masks=masks.reshape(h, w),
         transmittance=transmittance,
     )
+
+
+def view_transmittance(caster: RayCaster, rig: StereoRig, view: int, fog: FogSpec
+                       ) -> np.ndarray:
+    """(H, W) float32 fog transmittance along the pixel-centre rays of ``view`` of
+    ``rig`` (the true camera of a miscalibrated rig, for compositing its image)."""
+    origin, dirs, _ = pixel_rays(rig, view)
+    t = fog_transmittance(fog, rig.to_world[:3, 3], origin, dirs, caster.distances(origin, dirs))
+    return t.reshape(rig.height, rig.width).astype(np.float32)
+
+
+def correspondence_flow(caster: RayCaster, rig: StereoRig) -> np.ndarray:
+    """(H, W, 3) float32 ``flow0``: where each left pixel's surface point lands in the
+    right image of ``rig`` (its true cameras), as (dx, dy, valid).
+
+    The point seen through the centre of left pixel (u, v) projects to continuous right
+    coordinates (u + 0.5 + dx, v + 0.5 + dy), so for a perfect rig dx = -disparity and
+    dy = 0. dx, dy are written wherever the left ray hits a surface in front of the right
+    camera (0 elsewhere: sky, or behind it); ``valid`` is 1 where the point is also
+    inside the right image and not occluded from the right camera (the tests of
+    OUT_OF_VIEW and OCCLUDED, against the true right camera), else 0.
+    """
+    h, w = rig.height, rig.width
+    origin, dirs, _ = pixel_rays(rig, 0)
+    t = caster.distances(origin, dirs)
+    hit = np.isfinite(t)
+    points = origin + dirs[hit] * t[hit, None]
+    z, u1, v1 = project(rig, 1, points)
+    out_of_view, occluded = _visibility_bits(caster, rig, 0, points)
+    v0, u0 = np.mgrid[0:h, 0:w].reshape(2, -1)[:, hit] + 0.5
+    front = z > 0
+    flow = np.zeros((h * w, 3))
+    flow[hit, 0] = np.where(front, u1 - u0, 0.0)
+    flow[hit, 1] = np.where(front, v1 - v0, 0.0)
+    flow[hit, 2] = ~(out_of_view | occluded)
+    return flow.reshape(h, w, 3).astype(np.float32)

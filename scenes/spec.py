@@ -25,7 +25,7 @@ import json
 import types
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union, get_args, get_origin
+from typing import Annotated, Any, ClassVar, Literal, Union, get_args, get_origin
 
 import numpy as np
 import yaml
@@ -34,9 +34,11 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    SerializerFunctionWrapHandler,
     ValidationError,
     ValidationInfo,
     field_validator,
+    model_serializer,
     model_validator,
 )
 from pydantic_core import PydanticCustomError
@@ -176,8 +178,57 @@ def _check_affine(m: Matrix4) -> Matrix4:
     return [[float(x) for x in row] for row in m]
 
 
-class RigSpec(Strict):
-    """Rectified stereo rig: intrinsics (pixels), baseline (metres), left-camera pose."""
+#: Largest rotation (degrees) of the true right camera away from the nominal one.
+MAX_MISCALIBRATION_DEG = 10.0
+
+
+class RigMiscalibration(Strict):
+    """How the true right camera (camera 1) departs from the nominal, rectified one.
+
+    Rotations are right-handed, in degrees, about the right camera's own OpenCV axes:
+    ``pitch`` about x (right), ``yaw`` about y (down), ``roll`` about z (forward); the
+    true camera's axes in the nominal right frame are ``Rz(roll) @ Ry(yaw) @ Rx(pitch)``,
+    about the unchanged optical centre. ``focal_scale`` s gives the true right focal
+    length ``fx1 = fx * (1 + s)`` (and ``fy1`` likewise: pixels stay square);
+    ``cy_offset`` moves the true right principal point down by that many pixels.
+    The images are rendered by the true cameras; ``calib.json`` keeps the nominal
+    calibration in its usual keys and the true one in ``true`` (docs/mis-rectification.md).
+    """
+
+    roll: float = Field(default=0.0, ge=-MAX_MISCALIBRATION_DEG, le=MAX_MISCALIBRATION_DEG)
+    pitch: float = Field(default=0.0, ge=-MAX_MISCALIBRATION_DEG, le=MAX_MISCALIBRATION_DEG)
+    yaw: float = Field(default=0.0, ge=-MAX_MISCALIBRATION_DEG, le=MAX_MISCALIBRATION_DEG)
+    focal_scale: float = Field(default=0.0, ge=-0.2, le=0.2)
+    cy_offset: float = Field(default=0.0, ge=-1e3, le=1e3, description="pixels")
+
+    @property
+    def is_zero(self) -> bool:
+        return not any((self.roll, self.pitch, self.yaw, self.focal_scale, self.cy_offset))
+
+
+class OmitsNone(Strict):
+    """A :class:`Strict` model whose fields named in ``OMIT_NONE`` are left out of its
+    dump while they are None: an optional block added later leaves the files of
+    everything that does not use it exactly as they were."""
+
+    OMIT_NONE: ClassVar[tuple[str, ...]] = ()
+
+    @model_serializer(mode="wrap")
+    def _omit_none(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        data = handler(self)
+        for name in self.OMIT_NONE:
+            if getattr(self, name) is None:
+                data.pop(name, None)
+        return data
+
+
+class RigSpec(OmitsNone):
+    """Rectified stereo rig: intrinsics (pixels), baseline (metres), left-camera pose.
+
+    ``miscalibration`` (default none) makes the true right camera depart from this
+    nominal rig; an all-zero one is the same as none and is not written out, so a
+    perfect rig's ``scene.json`` is the same with or without it.
+    """
 
     width: int = Field(gt=0, le=16384)
     height: int = Field(gt=0, le=16384)
@@ -188,6 +239,8 @@ class RigSpec(Strict):
     baseline: float = Field(gt=0, le=1e3, description="metres, > 0")
     doffs: Pixels = 0.0
     to_world: Matrix4 = Field(default_factory=lambda: [r[:] for r in IDENTITY4])
+    miscalibration: RigMiscalibration | None = None
+    OMIT_NONE = ("miscalibration",)
 
     @field_validator("to_world")
     @classmethod
@@ -197,6 +250,11 @@ class RigSpec(Strict):
         if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0:
             raise ValueError("camera pose must be a rigid transform (rotation + translation)")
         return m
+
+    @field_validator("miscalibration")
+    @classmethod
+    def _zero_is_none(cls, m: RigMiscalibration | None) -> RigMiscalibration | None:
+        return None if m is None or m.is_zero else m
 
     @model_validator(mode="after")
     def _image_size(self) -> RigSpec:

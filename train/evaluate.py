@@ -5,7 +5,9 @@ Metrics come from :mod:`train.metrics` over every region the data set supports. 
 benchmark also gets its own headline number (:data:`BENCHMARK_RULE`): KITTI D1-all,
 Middlebury bad 2.0 on non-occluded pixels, ETH3D bad 1.0 on non-occluded pixels,
 SceneFlow EPE, ours EPE (and every mask class), the built-in Motorcycle pair (format
-``builtin``, no occlusion mask ships) bad 2.0 on all valid pixels.
+``builtin``, no occlusion mask ships) bad 2.0 on all valid pixels. A corpus of ours with
+miscalibrated samples also gets ``robustness``: metrics binned by vertical misalignment
+(:mod:`train.robustness`).
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ from train import checkpoint
 from train.datasets import KITTI, LOADERS, BuiltinMotorcycle, MiddEval3
 from train.datasets.sample import read_rgb
 from train.metrics import MetricAccumulator
+from train.robustness import RobustnessAccumulator, vertical_misalignment
+from train.robustness import markdown_table as robustness_table
 
 #: format -> (region, metric) of the benchmark's own ranking rule.
 BENCHMARK_RULE = {"kitti": ("all", "d1"), "middlebury": ("nocc", "bad_2"),
@@ -163,16 +167,25 @@ def evaluate(method, data: Path | None, fmt: str, limit: int | None = None) -> d
     dataset = open_dataset(fmt, data)
     acc = MetricAccumulator()
     count = len(dataset) if limit is None else min(limit, len(dataset))
+    # ours: the robustness to mis-rectification, when some sample is miscalibrated
+    sizes = ([vertical_misalignment(dataset.items[i][0]) for i in range(count)]
+             if fmt == "ours" else [])
+    robust = RobustnessAccumulator() if any(sizes) else None
     for i in range(count):
         s = dataset[i]
         pred = method(s)[None]
         acc.add(pred, s["disparity"], s["valid"], s.get("masks"))
+        if robust is not None:
+            robust.add(sizes[i], pred, s["disparity"], s["valid"], s.get("masks"))
     result = acc.result()
     region, metric = BENCHMARK_RULE[fmt]
-    return {"format": fmt, "data": "scikit-image" if data is None else str(data),
-            "samples": count, "regions": result,
-            "benchmark": {"region": region, "metric": metric,
-                          "value": result.get(region, {}).get(metric)}}
+    out = {"format": fmt, "data": "scikit-image" if data is None else str(data),
+           "samples": count, "regions": result,
+           "benchmark": {"region": region, "metric": metric,
+                         "value": result.get(region, {}).get(metric)}}
+    if robust is not None:
+        out["robustness"] = robust.result()
+    return out
 
 
 def markdown_table(results: dict[str, dict]) -> str:
@@ -192,7 +205,9 @@ def markdown_table(results: dict[str, dict]) -> str:
 def write_report(results: dict[str, dict], out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(results, indent=2) + "\n")
-    (out / "metrics.md").write_text(markdown_table(results))
+    robust = robustness_table(results)
+    (out / "metrics.md").write_text(markdown_table(results) + (
+        "\nBy vertical misalignment (flow0):\n\n" + robust if robust else ""))
 
 
 def predict_pair(model: MoChaV2, left: Path, right: Path, calib: Path | None, out: Path,
@@ -206,7 +221,7 @@ def predict_pair(model: MoChaV2, left: Path, right: Path, calib: Path | None, ou
     if calib is not None:
         calib = Path(calib)
         rig = (read_calib_txt(calib)[0] if calib.suffix == ".txt"
-               else StereoRig.read_calib_json(calib))
+               else StereoRig.read_calib_json(calib).nominal())  # the believed calibration
     im0, im1 = read_rgb(Path(left)), read_rgb(Path(right))
     if im0.shape != im1.shape:
         raise SpecError(f"{right}: size {im1.shape[1]}x{im1.shape[0]} differs from "

@@ -1,7 +1,8 @@
 """Scene families: seeded samplers ``(FamilyConfig, rng) -> (scene dict, parameters)``.
 
 :func:`sample_scene` makes sample ``index`` of a corpus a pure function of
-(config, dataset seed, index): its generator is ``default_rng([seed, index])``.
+(config, dataset seed, index): its generator is ``default_rng([seed, index])``; a
+miscalibrated rig comes from a stream of its own (:mod:`scenes.families.miscalibration`).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import numpy as np
 
 from scenes.families import flying, indoor, street
 from scenes.families.config import FamilyConfig, load_family_config
+from scenes.families.miscalibration import sample_miscalibration
 from scenes.spec import SceneSpec
 
 FAMILIES: dict[str, Callable[[FamilyConfig, np.random.Generator], tuple[dict, dict]]] = {
@@ -25,6 +27,10 @@ def sample_scene(cfg: FamilyConfig, seed: int, index: int) -> tuple[SceneSpec, d
     scene, params = FAMILIES[cfg.family](cfg, rng)
     scene["render"]["seed"] = int(rng.integers(0, 2**31 - 1))
     scene["render"]["denoise"] = cfg.denoise
+    if cfg.miscalibration is not None and (
+            m := sample_miscalibration(cfg.miscalibration, seed, index)) is not None:
+        scene["rig"]["miscalibration"] = m
+        params["miscalibration"] = m
     return SceneSpec.from_dict(scene, source=f"{cfg.family}[{index}]"), params
 
 

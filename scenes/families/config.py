@@ -13,13 +13,20 @@ names ``disparity``, ``rig.doffs``, ``rig.fx`` and ``rig.baseline``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Literal
 
 from pydantic import AfterValidator, Field, ValidationError, model_validator
 
 from scenes.errors import SpecError
-from scenes.spec import Strict, format_validation_error, read_structured
+from scenes.spec import (
+    MAX_MISCALIBRATION_DEG,
+    OmitsNone,
+    Strict,
+    format_validation_error,
+    read_structured,
+)
 
 Prob = Annotated[float, Field(ge=0.0, le=1.0)]
 
@@ -167,8 +174,38 @@ class IndoorParams(Strict):
     textureless_walls: Prob = 0.5
 
 
-class FamilyConfig(Strict):
-    """One family's sampling ranges (see docs/scenes.md)."""
+# ------------------------------------------------------------- mis-rectification
+def _within(limit: float) -> Callable[[Range], Range]:
+    def check(r: Range) -> Range:
+        if r.low < -limit or r.high > limit:
+            raise ValueError(f"[{r.low:g}, {r.high:g}] must lie within [-{limit:g}, {limit:g}]")
+        return r
+    return check
+
+
+class MiscalibrationRanges(Strict):
+    """Right-camera miscalibration draws (docs/mis-rectification.md): with
+    ``probability``, a sample's true right camera gets each of ``roll``, ``pitch``,
+    ``yaw`` (degrees), ``focal_scale`` (relative) and ``cy_offset`` (pixels) drawn
+    uniform in its range; otherwise it is perfect. Drawn from a stream of its own, so a
+    sample's scene is the same with or without this block."""
+
+    probability: Prob = 0.3
+    roll: Annotated[Range, AfterValidator(_within(MAX_MISCALIBRATION_DEG))] = Field(
+        default_factory=lambda: Range(low=-0.1, high=0.1))
+    pitch: Annotated[Range, AfterValidator(_within(MAX_MISCALIBRATION_DEG))] = Field(
+        default_factory=lambda: Range(low=-0.15, high=0.15))
+    yaw: Annotated[Range, AfterValidator(_within(MAX_MISCALIBRATION_DEG))] = Field(
+        default_factory=lambda: Range(low=-0.1, high=0.1))
+    focal_scale: Annotated[Range, AfterValidator(_within(0.2))] = Field(
+        default_factory=lambda: Range(low=-0.003, high=0.003))
+    cy_offset: Annotated[Range, AfterValidator(_within(1e3))] = Field(
+        default_factory=lambda: Range(low=-1.0, high=1.0))
+
+
+class FamilyConfig(OmitsNone):
+    """One family's sampling ranges (see docs/scenes.md). ``miscalibration`` (optional,
+    left out of the resolved config when absent) samples miscalibrated rigs."""
 
     family: Literal["flying", "street", "indoor"]
     rig: RigRanges = Field(default_factory=RigRanges)
@@ -183,6 +220,8 @@ class FamilyConfig(Strict):
     flying: FlyingParams = Field(default_factory=FlyingParams)
     street: StreetParams = Field(default_factory=StreetParams)
     indoor: IndoorParams = Field(default_factory=IndoorParams)
+    miscalibration: MiscalibrationRanges | None = None
+    OMIT_NONE = ("miscalibration",)
 
     @model_validator(mode="after")
     def _reachable_depths(self) -> FamilyConfig:
