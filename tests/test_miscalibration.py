@@ -217,8 +217,9 @@ def test_cycles_renders_the_true_right_camera():
 def test_families_sample_miscalibration_from_their_own_stream():
     """Probability 1: every sample is miscalibrated within the ranges, and its scene is
     otherwise the very scene of the config without the block (same geometry, seeds)."""
-    base = load_family_config("configs/families/flying.yaml")
-    data = base.model_dump(mode="json")
+    data = load_family_config("configs/families/flying.yaml").model_dump(mode="json")
+    data.pop("miscalibration", None)
+    base = FamilyConfig.model_validate(data)
     data["miscalibration"] = {"probability": 1.0, "pitch": [0.5, 1.0], "roll": [-0.2, 0.2],
                               "yaw": [0.0, 0.0], "focal_scale": [-0.01, 0.0],
                               "cy_offset": [-2.0, 2.0]}

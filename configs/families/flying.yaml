@@ -17,3 +17,7 @@ sensor: {metering: auto, key: [0.12, 0.22], exposure_ev: [-0.3, 0.3], deliberate
 # (fraction of width / height) object centres may lie beyond each image edge
 flying: {objects: [12, 30], size: [0.06, 1.0], depth: log, outside: 0.15,
          thin_fraction: 0.1}
+
+# right camera off its calibration in a share of samples (docs/mis-rectification.md)
+miscalibration: {probability: 0.2, roll: [-0.1, 0.1], pitch: [-0.15, 0.15], yaw: [-0.1, 0.1],
+                 focal_scale: [-0.003, 0.003], cy_offset: [-1.0, 1.0]}

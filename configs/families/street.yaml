@@ -13,3 +13,7 @@ sensor: {metering: auto, key: [0.12, 0.22], exposure_ev: [-0.3, 0.3], deliberate
          read_noise: [0.0005, 0.002], heavy_noise: 0.05, vignetting: [0.0, 0.4],
          left_right_asymmetry: 0.3, jpeg: 0.15}
 street: {cars: [1, 4], poles: [2, 5], trees: [0, 3], wires: 0.7, fence: 0.3}
+
+# right camera off its calibration in a share of samples (docs/mis-rectification.md)
+miscalibration: {probability: 0.2, roll: [-0.1, 0.1], pitch: [-0.15, 0.15], yaw: [-0.1, 0.1],
+                 focal_scale: [-0.003, 0.003], cy_offset: [-1.0, 1.0]}
