@@ -8,7 +8,8 @@ SceneFlow EPE, ours EPE (and every mask class), the built-in Motorcycle pair (fo
 ``builtin``, no occlusion mask ships) bad 2.0 on all valid pixels. Our corpora with
 layer-2 ground truth also get ``layers``: the errors against both layers on their
 SPECULAR and TRANSPARENT pixels, and which one the method follows
-(:class:`train.metrics.LayerAccumulator`).
+(:class:`train.metrics.LayerAccumulator`). A corpus of ours with miscalibrated samples
+also gets ``robustness``: metrics binned by vertical misalignment (:mod:`train.robustness`).
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ from train import checkpoint
 from train.datasets import KITTI, LOADERS, BuiltinMotorcycle, MiddEval3
 from train.datasets.sample import read_rgb
 from train.metrics import LayerAccumulator, MetricAccumulator
+from train.robustness import RobustnessAccumulator, vertical_misalignment
+from train.robustness import markdown_table as robustness_table
 
 #: format -> (region, metric) of the benchmark's own ranking rule.
 BENCHMARK_RULE = {"kitti": ("all", "d1"), "middlebury": ("nocc", "bad_2"),
@@ -173,12 +176,18 @@ def evaluate(method, data: Path | None, fmt: str, limit: int | None = None) -> d
     dataset = open_dataset(fmt, data)
     acc, layers = MetricAccumulator(), LayerAccumulator()
     count = len(dataset) if limit is None else min(limit, len(dataset))
+    # ours: the robustness to mis-rectification, when some sample is miscalibrated
+    sizes = ([vertical_misalignment(dataset.items[i][0]) for i in range(count)]
+             if fmt == "ours" else [])
+    robust = RobustnessAccumulator() if any(sizes) else None
     for i in range(count):
         s = dataset[i]
         pred = method(s)[None]
         acc.add(pred, s["disparity"], s["valid"], s.get("masks"))
         if "disparity_layer2" in s:
             layers.add(pred, s)
+        if robust is not None:
+            robust.add(sizes[i], pred, s["disparity"], s["valid"], s.get("masks"))
     result = acc.result()
     region, metric = BENCHMARK_RULE[fmt]
     out = {"format": fmt, "data": "scikit-image" if data is None else str(data),
@@ -187,6 +196,8 @@ def evaluate(method, data: Path | None, fmt: str, limit: int | None = None) -> d
                          "value": result.get(region, {}).get(metric)}}
     if layers.sums:
         out["layers"] = layers.result()
+    if robust is not None:
+        out["robustness"] = robust.result()
     return out
 
 
@@ -228,7 +239,9 @@ def layer_table(results: dict[str, dict]) -> str:
 def write_report(results: dict[str, dict], out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(results, indent=2) + "\n")
-    (out / "metrics.md").write_text(markdown_table(results))
+    robust = robustness_table(results)
+    (out / "metrics.md").write_text(markdown_table(results) + (
+        "\nBy vertical misalignment (flow0):\n\n" + robust if robust else ""))
 
 
 def predict_pair(model: MoChaV2, left: Path, right: Path, calib: Path | None, out: Path,
@@ -242,7 +255,7 @@ def predict_pair(model: MoChaV2, left: Path, right: Path, calib: Path | None, ou
     if calib is not None:
         calib = Path(calib)
         rig = (read_calib_txt(calib)[0] if calib.suffix == ".txt"
-               else StereoRig.read_calib_json(calib))
+               else StereoRig.read_calib_json(calib).nominal())  # the believed calibration
     im0, im1 = read_rgb(Path(left)), read_rgb(Path(right))
     if im0.shape != im1.shape:
         raise SpecError(f"{right}: size {im1.shape[1]}x{im1.shape[0]} differs from "
