@@ -13,6 +13,7 @@ the film, positive = towards the image's left/top) gives cx, cy:
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -74,18 +75,24 @@ def sensor_dict(rig: StereoRig, view: int, spp: int) -> dict:
     }
 
 
-def bsdf_dict(m: MaterialSpec) -> dict:
+def bsdf_dict(m: MaterialSpec, bitmaps: dict | None = None) -> dict:
     """Mitsuba ``principled`` BSDF for the shared material model.
 
     Opaque materials are two-sided (as in Blender), so a rectangle renders the same
     whichever way its normal points; transmissive ones stay one-sided for refraction.
     Thin transmissive materials (window panes) map to ``thindielectric``, which has no
     roughness or tint: light passes undeflected, reflected by Fresnel at ``ior``.
+    ``bitmaps`` (texture and base colour as JSON -> ``mi.Bitmap``) shares one bitmap
+    between the objects of a scene that have the same texture.
     """
     mi = mitsuba()
-    tex = texture_image(m)
-    base = (_spectrum(m.base_color) if tex is None else
-            {"type": "bitmap", "bitmap": mi.Bitmap(tex), "raw": True, "filter_type": "bilinear",
+    bitmaps = {} if bitmaps is None else bitmaps
+    key = None if m.texture is None else json.dumps([m.texture.model_dump(mode="json"),
+                                                      m.base_color])
+    if key is not None and key not in bitmaps:
+        bitmaps[key] = mi.Bitmap(texture_image(m))
+    base = (_spectrum(m.base_color) if key is None else
+            {"type": "bitmap", "bitmap": bitmaps[key], "raw": True, "filter_type": "bilinear",
              "wrap_mode": "repeat"})
     out = {
         "type": "principled",
@@ -106,10 +113,12 @@ def bsdf_dict(m: MaterialSpec) -> dict:
     return {"type": "twosided", "bsdf": out}  # opaque surfaces look the same from behind
 
 
-def shape_value(obj: ObjectSpec, base_dir: Path | None, field: str):
-    """Mitsuba shape (dict or built mesh) for one object, BSDF attached."""
+def shape_value(obj: ObjectSpec, base_dir: Path | None, field: str,
+                bitmaps: dict | None = None):
+    """Mitsuba shape (dict or built mesh) for one object, BSDF attached (``bitmaps``: see
+    :func:`bsdf_dict`)."""
     mi = mitsuba()
-    bsdf = bsdf_dict(obj.material)
+    bsdf = bsdf_dict(obj.material, bitmaps)
     if obj.shape.type != "mesh":
         return {"type": obj.shape.type, "to_world": _transform(obj.to_world), "bsdf": bsdf}
     tri = load_mesh(obj.shape, base_dir, field=f"{field}.shape")
@@ -232,9 +241,10 @@ def build_scene(spec: SceneSpec, rig: StereoRig, base_dir: Path | None,
             scene["fog"] = {"type": "sphere", "center": rig.to_world[:3, 3].tolist(),
                             "radius": spec.fog.radius, "bsdf": {"type": "null"},
                             "interior": medium}
+    bitmaps: dict = {}  # objects with the same texture share its bitmap
     for i, obj in enumerate(spec.objects):
         if include(obj):
-            scene[f"o{i}"] = shape_value(obj, base_dir, f"objects[{i}]")
+            scene[f"o{i}"] = shape_value(obj, base_dir, f"objects[{i}]", bitmaps)
     if lights:
         scene.update(light_entries(spec))
     try:

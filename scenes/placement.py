@@ -69,3 +69,38 @@ def facing_camera(normal_towards: np.ndarray) -> np.ndarray:
     x = np.cross(helper, z)
     x /= np.linalg.norm(x)
     return np.stack([x, np.cross(z, x), z], axis=1)
+
+
+def _corner_slopes(rig: RigSpec, normal: np.ndarray) -> list[tuple[float, float]]:
+    """Per camera of the rig: (``normal . centre``, the largest ``normal . r`` over the four
+    image-corner rays ``r = ((u - cx) / fx, (v - cy) / fy, 1)``), left camera first."""
+    out = []
+    for centre_x, cx in ((0.0, rig.cx), (rig.baseline, rig.cx + rig.doffs)):
+        slope = max(normal[0] * (u - cx) / rig.fx + normal[1] * (v - rig.cy) / rig.fy
+                    + normal[2] for u in (0.0, rig.width) for v in (0.0, rig.height))
+        out.append((normal[0] * centre_x, slope))
+    return out
+
+
+def nearest_seen_depth(rig: RigSpec, normal, offset: float) -> float:
+    """Least camera-z depth (m) at which either camera of ``rig`` sees the plane
+    ``normal . X = offset`` (left camera frame; ``normal`` a unit vector pointing away from
+    the left camera, ``offset`` its distance in metres).
+
+    On a plane, 1 / z is linear in pixel coordinates, so the least depth is seen at an
+    image corner; ``inf`` when no pixel of either camera sees the plane in front of it.
+    """
+    n = np.asarray(normal, np.float64)
+    depth = np.inf
+    for along, slope in _corner_slopes(rig, n):
+        if slope > 0:
+            depth = min(depth, max(offset - along, 0.0) / slope)
+    return float(depth)
+
+
+def plane_offset_for_depth(rig: RigSpec, normal, near: float) -> float:
+    """Least ``offset`` (m) at which :func:`nearest_seen_depth` of the plane ``normal . X =
+    offset`` is ``near`` or more (0 when the plane's direction is never seen)."""
+    n = np.asarray(normal, np.float64)
+    return float(max([0.0] + [near * slope + along
+                              for along, slope in _corner_slopes(rig, n) if slope > 0]))

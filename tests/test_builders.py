@@ -10,10 +10,12 @@ from conftest import rig_dict, scene_dict
 from render.masks import Mask
 from scenes.builders import (
     FLYING_KINDS,
+    PARAPETS,
     ROLES,
     Z_UP_TO_WORLD,
     MeshPart,
     building,
+    bush,
     cables,
     car,
     catenary_constant,
@@ -46,12 +48,19 @@ BUILDERS = {
     "building": lambda: building(width=10.0, depth=7.0, height=9.0),
     "road": lambda: road(length=30.0),
     "car": lambda: car(subdivisions=3),
+    "car_van": lambda: car(subdivisions=2, height=1.9, body=0.45, cabin_length=0.85,
+                           cabin_shift=0.05),
+    "bush": lambda: bush(rng=np.random.default_rng(2), length=2.0, width=0.7, height=1.1),
+    **{f"building_balconies_{style}": (lambda style=style: building(
+        width=10.0, depth=7.0, height=9.0, facades=("front",), shopfront=(2.0, 2.2, 0.3),
+        balconies=[(0, 1), (2, 2)], parapet=style)) for style in PARAPETS},
     "tree": lambda: tree(rng=np.random.default_rng(3), levels=3),
     **{f"flying_{k}": (lambda k=k: flying_shape(rng=np.random.default_rng(5), kind=k))
        for k in FLYING_KINDS},
 }
 SEEDED = {
     "tree": lambda seed: tree(rng=np.random.default_rng(seed), levels=3),
+    "bush": lambda seed: bush(rng=np.random.default_rng(seed)),
     **{f"flying_{k or 'random'}": (lambda seed, k=k: flying_shape(rng=np.random.default_rng(seed),
                                                                  kind=k))
        for k in (*FLYING_KINDS, None)},
@@ -208,6 +217,28 @@ def test_building_windows_are_recessed_glass():
     assert parts["glass"].body_count == 2 * 12 + 2 * 6
     glass_front = parts["glass"].vertices[:, 1].min()
     assert -3.5 + 0.05 < glass_front < -3.5 + 0.2  # behind the facade, inside the recess
+
+
+def test_building_facades_shopfronts_and_balconies():
+    """Windows only on the facades named; shop windows on the ground floor; balconies
+    jut out of the front under the chosen windows, their railings' balusters thin."""
+    front = {p.name: p for p in building(width=10.0, depth=7.0, height=9.0,
+                                         facades=("front",), shopfront=(2.0, 2.2, 0.3),
+                                         balconies=[(0, 1), (2, 2)], parapet="railing")}
+    glass = front["building_glass"].mesh
+    assert glass.body_count == 4 * 3  # 4 bays x 3 floors on the front only
+    assert glass.vertices[:, 1].max() < -3.5 + 0.2  # all in the front facade's recess
+    tall = [b for b in glass.split(only_watertight=False) if b.bounds[0, 2] < 1.0]
+    assert len(tall) == 4 and all(b.extents[2] > 2.0 - 0.2 for b in tall)  # shop windows
+    slabs = front["building_balconies"].mesh
+    assert slabs.body_count == 2 and slabs.bounds[0, 1] == pytest.approx(-3.5 - 1.0)
+    assert sorted(np.round(b.bounds[1, 2], 3) for b in slabs.split()) == [3.0, 6.0]
+    assert front["building_railing_balusters"].tags == ("thin",)
+    assert front["building_railing_rails"].tags == ()
+    plain = {p.role for p in building(width=10.0, depth=7.0, height=9.0, facades=())}
+    assert plain == {"brick"}  # no window anywhere
+    with pytest.raises(ValueError, match="balconies"):
+        building(width=10.0, depth=7.0, height=9.0, facades=("left",), balconies=[(0, 1)])
 
 
 def test_z_up_to_world_frame():

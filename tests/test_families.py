@@ -78,7 +78,8 @@ def test_same_seed_gives_byte_identical_samples(tmp_path):
 
 @pytest.mark.parametrize("condition", ["fog", "rain", "snow", "droplets"])
 def test_weather_leaves_ground_truth_untouched(condition, tmp_path):
-    spec, _ = sample_scene(small("street", width=72, height=54), seed=5, index=0)
+    clear = dict.fromkeys(("fog", "rain", "snow", "night", "droplets"), 0.0)
+    spec, _ = sample_scene(small("street", width=72, height=54, **clear), seed=5, index=0)
     base = spec.to_dict()
     rig = spec.rig
     wet = json.loads(json.dumps(base))

@@ -14,18 +14,26 @@ from scenes.families import FAMILIES, load_family_config, sample_scene, street
 from scenes.families.config import FAR_FRACTION, MIN_DEPTH_SPAN, FamilyConfig
 
 KEYS = ("disparity", "rig.doffs", "rig.fx", "rig.baseline")
-# every draw with config-derived bounds happens: cars, poles + wires, trees, fence,
-# puddles (rain), rods and shapes, shelves, boxes, mirror, glass, weather particles
+# every draw with config-derived bounds happens: cars (traffic, parallel and angled
+# parking), poles + wires, signs, trees, bushes, fence, puddles (rain), rods and shapes,
+# room layouts of every kind, partitions, windows, furniture, boxes, mirrors, glass,
+# weather particles
 EVERYTHING = {"street": {"cars": [1, 2], "poles": [2, 3], "trees": [1, 2], "fence": 1.0,
-                         "wires": 1.0},
+                         "wires": 1.0, "signs": [1, 2], "bushes": [1, 2], "parked": [1, 3],
+                         "parking": {"none": 0.0, "parallel": 1.0, "angled": 1.0}},
               "flying": {"objects": [2, 3], "thin_fraction": 0.5},
-              "indoor": {"shelves": [1, 2], "objects": [1, 2], "mirror": 1.0, "glass": 1.0}}
+              "indoor": {"furniture": [2, 4], "objects": [1, 2], "mirrors": [1, 2],
+                         "glass": [1, 2], "windows": [1, 2], "partitions": [1, 2],
+                         "layout": {"box": 1.0, "l_shape": 1.0, "corridor": 1.0,
+                                    "open_plan": 1.0}}}
 WEATHER = {"rain": 1.0, "snow": 1.0, "fog": 0.5}
 # the grid's lighter version (slow meshes and hundreds of particles off; the boundary
 # test below, the worst case of every draw, has them all)
-LIGHT = {"street": {"cars": [1, 1], "poles": [2, 2], "trees": [1, 1], "fence": 0.0},
+LIGHT = {"street": {"cars": [1, 1], "poles": [2, 2], "trees": [1, 1], "fence": 0.0,
+                    "signs": [1, 1], "bushes": [0, 1], "parked": [1, 1]},
          "flying": {"objects": [1, 2], "thin_fraction": 0.5},
-         "indoor": {"shelves": [1, 1], "objects": [1, 2], "mirror": 1.0, "glass": 1.0}}
+         "indoor": {"furniture": [1, 2], "objects": [1, 2], "mirrors": [1, 1],
+                    "glass": [1, 1], "windows": [1, 1]}}
 
 
 @pytest.fixture(autouse=True)

@@ -1,4 +1,5 @@
-# Rooms with shelves, boxes, mirrors, glass and textureless walls.
+# Rooms of varied shape (box, L, corridor, open plan) with furniture, windows, mirrors,
+# glass, boxes and balls and (often) textureless walls.
 family: indoor
 rig: {width: 320, height: 240, fx: [220, 300], baseline: [0.06, 0.12], doffs: 0.0}
 disparity: [3, 48]
@@ -11,4 +12,29 @@ sensor: {metering: auto, key: [0.12, 0.22], exposure_ev: [-0.3, 0.3], deliberate
          white_balance_jitter: 0.08, noise: 1.0, full_well: [8000, 30000],
          read_noise: [0.0005, 0.002], heavy_noise: 0.05, vignetting: [0.0, 0.3],
          left_right_asymmetry: 0.3, jpeg: 0.1}
-indoor: {shelves: [1, 3], objects: [3, 8], mirror: 0.5, glass: 0.5, textureless_walls: 0.5}
+# Room: layout weights; width (open_width for open plans, corridor_width for corridors),
+# height and camera_height in metres (widened / raised where the near depth needs); the
+# back wall at `depth` (fraction of the near-to-far span); yaw (rad, |yaw| <= 0.6) turns
+# the room about the vertical. windows: count, exterior plane (else sky) and glazing
+# shares. furniture: count, kinds (weights), size multiplier. objects: boxes and balls on
+# the floor and furniture; mirrors and glass panes: counts (on walls or free-standing).
+indoor:
+  layout: {box: 0.35, l_shape: 0.2, corridor: 0.2, open_plan: 0.25}
+  width: [3.0, 7.0]
+  open_width: [6.0, 12.0]
+  corridor_width: [1.2, 2.2]
+  depth: [0.6, 1.0]
+  height: [2.4, 3.2]
+  camera_height: [1.0, 1.7]
+  yaw: [-0.35, 0.35]
+  partitions: [1, 3]
+  windows: [0, 2]
+  window_backdrop: 0.5
+  window_glass: 0.7
+  furniture: [2, 6]
+  furniture_kinds: {table: 1.0, chair: 0.6, shelf: 1.0, cabinet: 1.0, sofa: 0.7, lamp: 0.5}
+  furniture_scale: [0.85, 1.15]
+  objects: [3, 8]
+  mirrors: [0, 2]
+  glass: [0, 2]
+  textureless_walls: 0.5

@@ -1,4 +1,5 @@
-# Driving-like street: road, kerbs, buildings, poles, wires, trees, cars, puddles.
+# Driving-like street: lanes, parking, kerbs, buildings of varied facades, poles, wires,
+# signs, trees, bushes, fences, cars, puddles.
 family: street
 rig: {width: 320, height: 240, fx: [260, 300], baseline: [0.1, 0.3], doffs: 0.0}
 disparity: [1.5, 32]
@@ -12,4 +13,34 @@ sensor: {metering: auto, key: [0.12, 0.22], exposure_ev: [-0.3, 0.3], deliberate
          white_balance_jitter: 0.05, noise: 1.0, full_well: [8000, 30000],
          read_noise: [0.0005, 0.002], heavy_noise: 0.05, vignetting: [0.0, 0.4],
          left_right_asymmetry: 0.3, jpeg: 0.15}
-street: {cars: [1, 4], poles: [2, 5], trees: [0, 3], wires: 0.7, fence: 0.3}
+# Road: lanes per direction, lane and sidewalk widths (m); parking per side (weights),
+# parked cars per parking side, angled parking at parking_angle_deg to the kerb; car
+# sizes (m; half corner-to-corner <= 3 m). Buildings: storeys, storey height and window
+# bay width (m), wall material weights (glass: curtain walls), shares with balconies,
+# upper-storey setbacks and shop windows. Street furniture: poles (and wires between
+# them), signs, trees (branching tree_levels times), bushes, a fence.
+street:
+  cars: [1, 4]
+  lanes: [1, 2]
+  lane_width: [3.0, 3.6]
+  sidewalk: [2.0, 4.0]
+  parking: {none: 0.3, parallel: 0.45, angled: 0.25}
+  parked: [2, 8]
+  parking_angle_deg: [30, 90]
+  car_length: [3.6, 5.0]
+  car_width: [1.65, 1.95]
+  car_height: [1.35, 1.9]
+  poles: [2, 5]
+  wires: 0.7
+  signs: [1, 4]
+  trees: [0, 3]
+  tree_levels: [3, 4]
+  bushes: [0, 6]
+  fence: 0.3
+  storeys: [2, 7]
+  storey_height: [2.8, 3.8]
+  bay_width: [2.2, 4.0]
+  facade: {brick: 1.0, concrete: 1.0, plaster: 1.0, glass: 0.3}
+  balconies: 0.35
+  setbacks: 0.3
+  shopfronts: 0.4

@@ -9,6 +9,7 @@ with outward winding; parts of thin structures carry the ``"thin"`` tag. Turn a 
 a scene object with :func:`scenes.meshes.shape_from_trimesh`. See docs/builders.md.
 """
 
+from scenes.builders.buildings import FACADES, PARAPETS, building
 from scenes.builders.cables import cables, catenary_constant, catenary_points, catenary_sag
 from scenes.builders.fences import (
     chain_link_fence,
@@ -19,15 +20,18 @@ from scenes.builders.fences import (
 from scenes.builders.flying import KINDS as FLYING_KINDS
 from scenes.builders.flying import flying_shape, smooth_warp
 from scenes.builders.parts import ROLES, Z_UP_TO_WORLD, MeshPart, radius_for_pixel_width
-from scenes.builders.urban import building, car, pole, road
-from scenes.builders.vegetation import tree
+from scenes.builders.urban import car, pole, road
+from scenes.builders.vegetation import bush, tree
 
 __all__ = [
+    "FACADES",
     "FLYING_KINDS",
+    "PARAPETS",
     "ROLES",
     "Z_UP_TO_WORLD",
     "MeshPart",
     "building",
+    "bush",
     "cables",
     "car",
     "catenary_constant",

@@ -14,7 +14,7 @@ import trimesh
 
 #: Material slots a part can name; the caller maps each role to a material.
 ROLES = ("wire", "metal", "paint", "glass", "concrete", "asphalt", "kerb", "wood", "bark",
-         "leaf", "plastic", "rubber", "brick", "frame")
+         "leaf", "plastic", "rubber", "brick", "frame", "fabric", "mirror", "plaster")
 
 #: 4x4 affine taking builder-local (x, y, z) to world (x, -z, y); rotation, det +1.
 Z_UP_TO_WORLD = np.array([[1.0, 0.0, 0.0, 0.0],

@@ -1,4 +1,5 @@
-"""Street furniture and the built environment: poles, buildings with windows, roads, cars.
+"""Street furniture and the built environment: poles, roads and cars (buildings are in
+scenes/builders/buildings.py).
 
 Objects stand on the ground (z = 0) of the local frame, centred on the z axis unless
 said otherwise. Units: metres and radians.
@@ -11,7 +12,6 @@ import numpy as np
 from scenes.builders.parts import MeshPart
 from scenes.builders.primitives import (
     box,
-    grid_slab,
     merge,
     rotation_z,
     superellipsoid,
@@ -69,87 +69,6 @@ def pole(*, height: float = 8.0, radius: float = 0.12, top_radius: float | None 
             MeshPart(f"{name}_lens", transformed(lens, turn), "glass")]
 
 
-def _window_rects(length: float, height: float, floor_height: float, bay_width: float,
-                  window_width: float, window_height: float, sill_height: float) -> np.ndarray:
-    """(W, 4) window rectangles (u0, u1, z0, z1) on a facade ``length`` x ``height``."""
-    bays, floors = int(length // bay_width), int(height // floor_height)
-    u = length / 2 + (np.arange(bays) - (bays - 1) / 2) * bay_width
-    z = np.arange(floors) * floor_height + sill_height
-    uu, zz = (g.ravel() for g in np.meshgrid(u, z, indexing="ij"))
-    return np.stack([uu - window_width / 2, uu + window_width / 2, zz, zz + window_height], 1)
-
-
-def _facade(length: float, height: float, rects: np.ndarray, recess: float, frame: float,
-            pane: float) -> tuple:
-    """Wall slab with window openings, window frames and panes of one facade.
-
-    Facade frame: u along x in [0, length], outside face at y = 0 looking -y, wall from
-    y = 0 to y = recess, openings backed by the building core at y = recess.
-    """
-    xs = np.unique(np.concatenate([[0.0, length], rects[:, 0], rects[:, 1]]))
-    zs = np.unique(np.concatenate([[0.0, height], rects[:, 2], rects[:, 3]]))
-    cu = ((xs[:-1] + xs[1:]) / 2)[None, :, None]  # cell centres, (1, nx, 1)
-    cz = ((zs[:-1] + zs[1:]) / 2)[None, None, :]  # (1, 1, nz)
-    r = rects[:, :, None, None]
-    inside = (r[:, 0] < cu) & (cu < r[:, 1]) & (r[:, 2] < cz) & (cz < r[:, 3])
-    wall = grid_slab(xs, zs, ~inside.any(axis=0), 0.0, recess)
-    ring = np.ones((3, 3), bool)
-    ring[1, 1] = False
-    depth = recess / 2  # frame depth, at the back of the opening
-    frames, panes = [], []
-    for u0, u1, z0, z1 in rects:
-        frames.append(grid_slab(np.array([u0, u0 + frame, u1 - frame, u1]),
-                                np.array([z0, z0 + frame, z1 - frame, z1]), ring,
-                                recess - depth, recess))
-        y_mid = recess - depth / 2
-        panes.append(box([u0 + frame, y_mid - pane / 2, z0 + frame],
-                         [u1 - frame, y_mid + pane / 2, z1 - frame]))
-    return wall, frames, panes
-
-
-def building(*, width: float, depth: float, height: float, floor_height: float = 3.0,
-             bay_width: float = 2.5, window_width: float = 1.2, window_height: float = 1.4,
-             sill_height: float = 0.9, recess: float = 0.2, frame_width: float = 0.06,
-             pane_thickness: float = 0.01, wall_role: str = "brick", name: str = "building"
-             ) -> list[MeshPart]:
-    """Box building with recessed, framed windows on all four facades.
-
-    Footprint ``width`` (x) by ``depth`` (y), centred on the origin, ``height`` (z) metres
-    tall. Each floor (``floor_height``) of each facade has one window per ``bay_width``
-    metres, ``window_width`` x ``window_height`` with its bottom ``sill_height`` above the
-    floor. Openings are ``recess`` metres deep; at their back sits a frame
-    (``frame_width`` wide, recess / 2 deep) holding a pane (``pane_thickness``) in its middle.
-
-    Returns:
-        ``<name>_walls`` (``wall_role``), ``<name>_frames`` (frame) and, when any window
-        fits, ``<name>_glass`` (glass).
-    """
-    if not (sill_height + window_height < floor_height and window_width < bay_width
-            and 2 * frame_width < min(window_width, window_height)
-            and 0 < pane_thickness < recess / 2 and 2 * recess < min(width, depth)):
-        raise ValueError("building: windows must fit their bay and floor, frames their "
-                         "windows, panes the recess, and the recess the footprint")
-    core = box([-width / 2 + recess, -depth / 2 + recess, 0.0],
-               [width / 2 - recess, depth / 2 - recess, height])
-    walls, frames, panes = [core], [], []
-    # (facade length, distance of its outer face from the centre, heading of its normal)
-    sides = ((width, depth / 2, 0.0), (depth - 2 * recess, width / 2, np.pi / 2),
-             (width, depth / 2, np.pi), (depth - 2 * recess, width / 2, -np.pi / 2))
-    for length, half, angle in sides:
-        rects = _window_rects(length, height, floor_height, bay_width, window_width,
-                              window_height, sill_height)
-        wall, f, p = _facade(length, height, rects, recess, frame_width, pane_thickness)
-        place = rotation_z(angle) @ translation([-length / 2, -half, 0.0])
-        walls.append(transformed(wall, place))
-        frames += [transformed(m, place) for m in f]
-        panes += [transformed(m, place) for m in p]
-    parts = [MeshPart(f"{name}_walls", merge(walls), wall_role)]
-    if panes:
-        parts += [MeshPart(f"{name}_frames", merge(frames), "frame"),
-                  MeshPart(f"{name}_glass", merge(panes), "glass")]
-    return parts
-
-
 def road(*, length: float, road_width: float = 7.0, kerb_width: float = 0.15,
          kerb_height: float = 0.15, sidewalk_width: float = 2.5, thickness: float = 0.3,
          start: float = 0.0, name: str = "road") -> list[MeshPart]:
@@ -182,7 +101,9 @@ def road(*, length: float, road_width: float = 7.0, kerb_width: float = 0.15,
 
 def car(*, length: float = 4.4, width: float = 1.8, height: float = 1.45,
         wheel_radius: float = 0.32, wheel_width: float = 0.22, clearance: float = 0.15,
-        roundness: float = 4.0, subdivisions: int = 4, name: str = "car") -> list[MeshPart]:
+        roundness: float = 4.0, body: float = 0.55, cabin_length: float = 0.6,
+        cabin_shift: float = -0.05, subdivisions: int = 4, name: str = "car"
+        ) -> list[MeshPart]:
     """Car-like glossy body: rounded lower body, glass cabin and four wheels.
 
     The car points along +y, centred on the z axis, wheels on the ground.
@@ -193,21 +114,28 @@ def car(*, length: float = 4.4, width: float = 1.8, height: float = 1.45,
         clearance: gap between the ground and the lower body, metres.
         roundness: superellipsoid exponent of body and cabin (2 = ellipsoid, larger =
             boxier); subdivisions: their icosphere level (20 * 4 ** level faces each).
+        body: the lower body's share of the height above the clearance (the cabin has
+            the rest); cabin_length: the cabin's share of the length; cabin_shift: the
+            cabin's centre along +y as a share of the length (vans: long cabins near
+            the front, saloons: shorter ones behind mid-length).
 
     Returns:
         ``<name>_body`` (paint), ``<name>_windows`` (glass cabin, its lower part inside the
         body), ``<name>_wheels`` (rubber).
     """
-    body_h = 0.55 * (height - clearance)
+    body_h = body * (height - clearance)
     cabin_h = height - clearance - body_h
     if not (0 < clearance < wheel_radius < body_h and 2 * wheel_width < width
-            and 4 * wheel_radius < length):
+            and 4 * wheel_radius < length and 0 < body < 1
+            and 0 < cabin_length and abs(cabin_shift) + cabin_length / 2 <= 0.5):
         raise ValueError("car: needs 0 < clearance < wheel_radius < lower-body height, "
-                         "2 * wheel_width < width and 4 * wheel_radius < length")
+                         "2 * wheel_width < width, 4 * wheel_radius < length, 0 < body < 1 "
+                         "and the cabin inside the length")
     z_body = clearance + body_h / 2
     body = superellipsoid([width / 2, length / 2, body_h / 2], roundness, subdivisions)
-    # cabin: centred a little behind mid-length, its lower half hidden in the body
-    cabin = superellipsoid([0.42 * width, 0.3 * length, cabin_h], roundness, subdivisions)
+    # cabin: its lower half hidden in the body
+    cabin = superellipsoid([0.42 * width, cabin_length / 2 * length, cabin_h], roundness,
+                           subdivisions)
     wheels = []
     for y in (-0.32 * length, 0.32 * length):
         for x in (-1.0, 1.0):
@@ -218,5 +146,5 @@ def car(*, length: float = 4.4, width: float = 1.8, height: float = 1.45,
             wheels.append(tube(axle, wheel_radius, 32))
     return [MeshPart(f"{name}_body", transformed(body, translation([0, 0, z_body])), "paint"),
             MeshPart(f"{name}_windows", transformed(
-                cabin, translation([0, -0.05 * length, clearance + body_h])), "glass"),
+                cabin, translation([0, cabin_shift * length, clearance + body_h])), "glass"),
             MeshPart(f"{name}_wheels", merge(wheels), "rubber")]

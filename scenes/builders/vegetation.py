@@ -1,9 +1,12 @@
-"""Trees: recursively splitting branches with seeded randomness, optional leaf clusters."""
+"""Vegetation: trees (recursively splitting branches with seeded randomness, optional
+leaf clusters) and lumpy bushes."""
 
 from __future__ import annotations
 
 import numpy as np
+import trimesh
 
+from scenes.builders.flying import smooth_warp
 from scenes.builders.parts import MeshPart
 from scenes.builders.primitives import merge, superellipsoid, transformed, translation, tube
 
@@ -96,3 +99,24 @@ def tree(*, rng: np.random.Generator, trunk_height: float = 2.5, trunk_radius: f
         if meshes:
             parts.append(MeshPart(f"{name}_{label}", merge(meshes), role, tags))
     return parts
+
+
+def bush(*, rng: np.random.Generator, length: float = 1.5, width: float = 0.8,
+         height: float = 1.0, roundness: float = 2.5, subdivisions: int = 2,
+         name: str = "bush") -> list[MeshPart]:
+    """Bush or hedge: a rounded box (superellipsoid of ``roundness`` >= 2) ``length`` (x)
+    by ``width`` (y) by ``height`` (z) metres, standing on z = 0, with a smooth random
+    lumpiness (the warp of :func:`scenes.builders.flying.smooth_warp`, which keeps the
+    mesh closed).
+
+    Returns:
+        ``<name>_leaves`` (leaf).
+    """
+    if min(length, width, height) <= 0:
+        raise ValueError("bush: length, width and height must be > 0")
+    body = superellipsoid([length / 2, width / 2, height / 2], roundness, subdivisions)
+    lumpy = smooth_warp(np.asarray(body.vertices), rng=rng,
+                        wavelength=0.6 * min(length, width, height), strain=0.4)
+    lumpy[:, 2] -= lumpy[:, 2].min()
+    mesh = trimesh.Trimesh(lumpy, np.asarray(body.faces), process=False)
+    return [MeshPart(f"{name}_leaves", mesh, "leaf")]

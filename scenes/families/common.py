@@ -10,7 +10,7 @@ import numpy as np
 from scenes import material_library as lib
 from scenes import weather
 from scenes.builders import MeshPart
-from scenes.families.config import FamilyConfig, MaterialMix, Range, SensorRanges
+from scenes.families.config import FamilyConfig, MaterialMix, Range, SensorRanges, Weights
 from scenes.meshes import shape_from_trimesh
 from scenes.placement import DepthRange, depth_range
 from scenes.spec import MaterialSpec, RigSpec
@@ -22,6 +22,15 @@ def uniform(r: Range, rng: np.random.Generator) -> float:
 
 def integer(r: Range, rng: np.random.Generator) -> int:
     return int(rng.integers(int(r.low), int(r.high) + 1))
+
+
+def choose(weights: Weights | dict[str, float], rng: np.random.Generator) -> str:
+    """A kind named by ``weights`` (a config's weights or a dict), drawn with
+    probability weight / sum."""
+    table = weights if isinstance(weights, dict) else weights.model_dump()
+    names = list(table)
+    w = np.array([table[n] for n in names], np.float64)
+    return names[int(rng.choice(len(names), p=w / w.sum()))]
 
 
 def sample_rig(cfg: FamilyConfig, rng: np.random.Generator) -> RigSpec:

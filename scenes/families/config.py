@@ -16,7 +16,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import AfterValidator, Field, ValidationError, model_validator
+import numpy as np
+from pydantic import AfterValidator, Field, ValidationError, create_model, model_validator
 
 from scenes.errors import SpecError
 from scenes.spec import Strict, format_validation_error, read_structured
@@ -61,6 +62,20 @@ def _count(r: Range) -> Range:
 PositiveRange = Annotated[Range, AfterValidator(_positive)]
 Count = Annotated[Range, AfterValidator(_count)]
 
+
+def _range(low: float, high: float):
+    """A ``Field`` defaulting to ``Range(low, high)``."""
+    return Field(default_factory=lambda: Range(low=low, high=high))
+
+
+def _inside(lo: float, hi: float):
+    """Validator: a range inside ``[lo, hi]``."""
+    def check(r: Range) -> Range:
+        if r.low < lo or r.high > hi:
+            raise ValueError(f"[{r.low:g}, {r.high:g}] must lie inside [{lo:g}, {hi:g}]")
+        return r
+    return check
+
 #: The samplers put the far surface (backdrop, back wall, end building) at this fraction
 #: of the far depth, so that it stays inside the requested disparity range.
 FAR_FRACTION = 0.995
@@ -72,6 +87,9 @@ FAR_FRACTION = 0.995
 MIN_DEPTH_SPAN = {"flying": 0.0, "street": 6.0, "indoor": 0.01}
 #: Smallest flying object (m): its thin rods are 2 % of that thick.
 MIN_OBJECT_SIZE = 0.002
+#: Half the corner-to-corner length (m) a street car may have: cars stand this far inside
+#: both ends of the depth range (MIN_DEPTH_SPAN) whichever way they are turned.
+CAR_HALF_DIAGONAL = 3.0
 
 
 class RigRanges(Strict):
@@ -151,20 +169,132 @@ class FlyingParams(Strict):
     thin_fraction: Prob = 0.1
 
 
+class Weights(Strict):
+    """Relative weights of named kinds (each >= 0, not all 0); a kind is drawn with
+    probability weight / sum (:func:`scenes.families.common.choose`)."""
+
+    @model_validator(mode="after")
+    def _some_weight(self) -> Weights:
+        values = self.model_dump().values()
+        if any(v < 0 for v in values) or sum(values) <= 0:
+            raise ValueError("weights must be >= 0 and not all 0")
+        return self
+
+
+def _weights(name: str, doc: str, **defaults: float) -> type[Weights]:
+    """A :class:`Weights` model with one float field per kind, defaulting to ``defaults``."""
+    return create_model(name, __base__=Weights, __doc__=doc,
+                        **{k: (float, v) for k, v in defaults.items()})
+
+
+FacadeMaterials = _weights(
+    "FacadeMaterials", "Wall materials of street buildings; ``glass``: curtain walls "
+    "(full-storey glazing).", brick=1.0, concrete=1.0, plaster=1.0, glass=0.3)
+Parking = _weights("Parking", "Parking arrangement along each kerb (drawn per side).",
+                   none=0.3, parallel=0.45, angled=0.25)
+
+
 class StreetParams(Strict):
-    cars: Count = Field(default_factory=lambda: Range(low=1, high=4))
-    poles: Count = Field(default_factory=lambda: Range(low=2, high=5))
-    trees: Count = Field(default_factory=lambda: Range(low=0, high=3))
+    """``street`` draws (docs/scenes.md, Street); lengths in metres.
+
+    Road: ``lanes`` per direction of ``lane_width``, ``sidewalk`` width (widened where the
+    near depth needs), a parking lane per side drawn from ``parking`` with up to
+    ``parked`` cars (angled ones at ``parking_angle_deg`` to the kerb), ``cars`` more in
+    the traffic lanes; every car's size from ``car_length`` / ``car_width`` /
+    ``car_height``. Buildings: ``storeys`` of ``storey_height``, window bays
+    ``bay_width`` apart, wall material from ``facade``; ``balconies``, ``setbacks``
+    (an upper block set back from the street) and ``shopfronts`` (ground-floor shop
+    windows) are shares of buildings. Street furniture: ``poles`` (with ``wires`` between
+    them), ``signs`` (posts with panels), ``trees`` (branching ``tree_levels`` times),
+    ``bushes``, a chain-link ``fence``.
+    """
+
+    cars: Count = _range(1, 4)
+    lanes: Annotated[Range, AfterValidator(_inside(1, 4))] = _range(1, 2)
+    lane_width: Annotated[Range, AfterValidator(_inside(2.0, 5.0))] = _range(3.0, 3.6)
+    sidewalk: Annotated[Range, AfterValidator(_inside(1.0, 10.0))] = _range(2.0, 4.0)
+    parking: Parking = Field(default_factory=Parking)
+    parked: Count = _range(2, 8)
+    parking_angle_deg: Annotated[Range, AfterValidator(_inside(20.0, 90.0))] = _range(30, 90)
+    car_length: Annotated[Range, AfterValidator(_inside(3.0, 6.0))] = _range(3.6, 5.0)
+    car_width: Annotated[Range, AfterValidator(_inside(1.4, 2.4))] = _range(1.65, 1.95)
+    car_height: Annotated[Range, AfterValidator(_inside(1.2, 2.4))] = _range(1.35, 1.9)
+    poles: Count = _range(2, 5)
     wires: Prob = 0.7
+    signs: Count = _range(1, 4)
+    trees: Count = _range(0, 3)
+    tree_levels: Annotated[Range, AfterValidator(_inside(1, 5))] = _range(3, 4)
+    bushes: Count = _range(0, 6)
     fence: Prob = 0.3
+    storeys: Annotated[Range, AfterValidator(_inside(1, 30))] = _range(2, 7)
+    storey_height: Annotated[Range, AfterValidator(_inside(2.4, 6.0))] = _range(2.8, 3.8)
+    bay_width: Annotated[Range, AfterValidator(_inside(1.5, 8.0))] = _range(2.2, 4.0)
+    facade: FacadeMaterials = Field(default_factory=FacadeMaterials)
+    balconies: Prob = 0.35
+    setbacks: Prob = 0.3
+    shopfronts: Prob = 0.4
+
+    @model_validator(mode="after")
+    def _cars_fit(self) -> StreetParams:
+        if np.hypot(self.car_length.high, self.car_width.high) / 2 > CAR_HALF_DIAGONAL:
+            raise ValueError(
+                f"street.car_length high {self.car_length.high:g} and street.car_width high "
+                f"{self.car_width.high:g} give cars longer than {2 * CAR_HALF_DIAGONAL:g} m "
+                f"corner to corner (they stand {CAR_HALF_DIAGONAL:g} m inside the depth range)")
+        return self
+
+
+RoomLayouts = _weights(
+    "RoomLayouts", "Room shapes: a rectangular ``box``, an ``l_shape`` (one back corner "
+    "cut off), a ``corridor`` (narrow and deep, sometimes branching at its end), an "
+    "``open_plan`` (wide, with partition walls).", box=0.35, l_shape=0.2, corridor=0.2,
+    open_plan=0.25)
+FurnitureKinds = _weights("FurnitureKinds", "Furniture kinds (scenes/families/furniture.py).",
+                          table=1.0, chair=0.6, shelf=1.0, cabinet=1.0, sofa=0.7, lamp=0.5)
 
 
 class IndoorParams(Strict):
-    shelves: Count = Field(default_factory=lambda: Range(low=1, high=3))
-    objects: Count = Field(default_factory=lambda: Range(low=3, high=8))
-    mirror: Prob = 0.5
-    glass: Prob = 0.5
+    """``indoor`` draws (docs/scenes.md, Indoor); lengths in metres, angles in radians.
+
+    Room: ``layout`` kind; ``width`` (``open_width`` for open plans, ``corridor_width``
+    for corridors), ``height`` and the ``camera_height`` above the floor, each widened
+    or raised where the near depth needs; the back wall at ``depth`` (a fraction of the
+    span from the near to the far depth); the room turned by ``yaw`` about the vertical
+    (``|yaw| <= 0.6``). Open plans get ``partitions``. ``windows``: openings in the walls
+    showing the sky or (``window_backdrop``) a lit, textured exterior plane, glazed with
+    probability ``window_glass``. ``furniture`` pieces drawn from ``furniture_kinds``,
+    sized by ``furniture_scale``; ``objects``: boxes and balls on the floor and on
+    furniture; ``mirrors`` and ``glass`` panes in random poses (on walls, free-standing);
+    ``textureless_walls``: share of rooms with untextured walls.
+    """
+
+    layout: RoomLayouts = Field(default_factory=RoomLayouts)
+    width: PositiveRange = _range(3.0, 7.0)
+    open_width: PositiveRange = _range(6.0, 12.0)
+    corridor_width: PositiveRange = _range(1.2, 2.2)
+    depth: Annotated[Range, AfterValidator(_inside(0.05, 1.0))] = _range(0.6, 1.0)
+    height: PositiveRange = _range(2.4, 3.2)
+    camera_height: PositiveRange = _range(1.0, 1.7)
+    yaw: Annotated[Range, AfterValidator(_inside(-0.6, 0.6))] = _range(-0.35, 0.35)
+    partitions: Count = _range(1, 3)
+    windows: Count = _range(0, 2)
+    window_backdrop: Prob = 0.5
+    window_glass: Prob = 0.7
+    furniture: Count = _range(2, 6)
+    furniture_kinds: FurnitureKinds = Field(default_factory=FurnitureKinds)
+    furniture_scale: Annotated[Range, AfterValidator(_inside(0.25, 4.0))] = _range(0.85, 1.15)
+    objects: Count = _range(3, 8)
+    mirrors: Count = _range(0, 2)
+    glass: Count = _range(0, 2)
     textureless_walls: Prob = 0.5
+
+    @model_validator(mode="after")
+    def _ceiling_above_camera(self) -> IndoorParams:
+        if self.height.low <= self.camera_height.high:
+            raise ValueError(f"indoor.height low {self.height.low:g} must be above "
+                             f"indoor.camera_height high {self.camera_height.high:g} (the "
+                             f"ceiling above the camera)")
+        return self
 
 
 class FamilyConfig(Strict):

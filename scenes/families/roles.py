@@ -20,6 +20,11 @@ def role_material(role: str, rng: np.random.Generator, wet: bool = False,
         return MaterialSpec(base_color=[grey] * 3, roughness=0.3 if wet else 0.85,
                             texture={"type": "noise", "scale": 0.05, "seed": int(rng.integers(1e6)),
                                      "amplitude": 0.4})
+    if role == "plaster":  # painted render in a pale colour
+        return MaterialSpec(base_color=[float(c) for c in rng.uniform(0.55, 0.9, 3)],
+                            roughness=0.9, texture={"type": "noise", "scale": 0.03,
+                                                    "seed": int(rng.integers(1e6)),
+                                                    "amplitude": 0.2})
     if role == "brick":
         return MaterialSpec(base_color=[float(rng.uniform(0.4, 0.7)), 0.25, 0.18], roughness=0.8,
                             texture={"type": "tiles", "scale": 0.02, "aspect": 2.0,
@@ -36,5 +41,6 @@ def role_material(role: str, rng: np.random.Generator, wet: bool = False,
              "metal": lambda: lib.brushed_metal(rng), "paint": lambda: lib.car_paint(rng),
              "glass": lib.glass_pane, "plastic": lambda: lib.glossy_plastic(rng),
              "rubber": lambda: MaterialSpec(base_color=[0.03] * 3, roughness=0.9),
-             "frame": lambda: MaterialSpec(base_color=[0.85] * 3, roughness=0.3)}
+             "frame": lambda: MaterialSpec(base_color=[0.85] * 3, roughness=0.3),
+             "fabric": lambda: lib.matte_plastic(rng, True), "mirror": lib.mirror}
     return table[role]()
