@@ -49,9 +49,10 @@ import numpy as np
 
 from render.api import render_sample
 from render.exposure import pair_exposure
-from render.io import linear_to_srgb, read_exr, read_pfm, read_png
+from render.io import read_exr, read_pfm, read_png
 from render.masks import Mask
 from render.mitsuba_backend import MitsubaRenderer
+from scenes.colour import linear_to_srgb
 from scenes.families import load_family_config, sample_scene
 from scenes.spec import SceneSpec
 from train.stats import gradient_statistics, photometric_residual

@@ -15,6 +15,7 @@ from render.paths import check_output_folder
 from render.sample import atomic_folder, write_sample_files
 from scenes.errors import SpecError
 from scenes.families import load_family_config
+from scenes.photos import pool_fingerprint
 from scenes.spec import SceneSpec
 from scenes.stress import SUITES, default_rig, suite_cases
 
@@ -50,7 +51,7 @@ def render_sample(spec: SceneSpec, out: Path, base_dir: Path | None = None,
     Args:
         spec: the validated scene.
         out: the sample folder to create (im0.png, disp0.pfm, ... directly inside).
-        base_dir: folder that relative mesh paths are resolved from.
+        base_dir: folder that relative mesh and image texture paths are resolved from.
         spp: samples per pixel, overriding ``spec.render.spp``.
         overwrite: replace an existing ``out``.
         linear_exr: also write im0.exr / im1.exr with linear radiance.
@@ -73,7 +74,7 @@ def render_sample(spec: SceneSpec, out: Path, base_dir: Path | None = None,
     images, linear = develop(spec, renderer.rig, linear, truths)
     t4 = time.perf_counter()
     atomic_folder(out, lambda tmp: write_sample_files(
-        tmp, spec, renderer.rig, images, truths, linear if linear_exr else None),
+        tmp, spec, renderer.rig, images, truths, linear if linear_exr else None, base_dir),
         overwrite=overwrite)
     t5 = time.perf_counter()
     # developing (fog, exposure, sensor) counts with the images
@@ -125,4 +126,6 @@ def generate(config: Path, out: Path, n: int, seed: int = 0, spp: int | None = N
     jobs = [Job(i, "family", payload, {}) for i in range(n)]
     meta = {"kind": "corpus", "seed": seed, "config": cfg.model_dump(mode="json"),
             "spp_override": spp, "backend": backend}
+    if cfg.textures is not None:  # resuming needs the same pool content
+        meta["texture_pool"] = pool_fingerprint(cfg.textures.pool)
     return run_corpus(Path(out), jobs, meta, workers, engine, ray_address, backend, progress)

@@ -17,7 +17,8 @@ exact ray caster by ``tests/test_cycles.py``.
 
 Materials (the Principled BSDF of Blender 5):
     base colour  colour, or ``texture_image`` as a float image (linear, bilinear, repeat;
-                 image row 0 at v = 0, as Mitsuba's bitmap reads it)
+                 image row 0 at v = 0, as Mitsuba's bitmap reads it), photographs of
+                 ``image`` textures included (resolved from the scene's folder)
     roughness, metallic, transmission -> Roughness, Metallic, Transmission Weight
     opaque       IOR 1.5 and Specular IOR Level = ``specular`` (F0 = 0.08 * specular,
                  Mitsuba's principled definition)
@@ -59,7 +60,7 @@ import numpy as np
 from render.primitive_meshes import primitive_mesh
 from render.rig import StereoRig
 from scenes.errors import SpecError
-from scenes.meshes import load_mesh
+from scenes.meshes import box_projected, load_mesh
 from scenes.placement import facing_camera
 from scenes.spec import (
     AreaLight,
@@ -129,6 +130,8 @@ def _object_geometry(obj: ObjectSpec, base_dir: Path | None, field: str):
     m = np.asarray(obj.to_world, float)
     if obj.shape.type == "mesh":
         tri = load_mesh(obj.shape, base_dir, field=f"{field}.shape")
+        if obj.material.texture is not None:
+            tri = box_projected(tri)
         return tri.transformed(m), tri.faces, tri.uv, None
     prim = primitive_mesh(obj.shape.type)
     vertices = prim.transformed(m)
@@ -192,14 +195,16 @@ def _texture_node(bpy, nodes, image: np.ndarray, name: str):
     return node
 
 
-def material(bpy, m: MaterialSpec, name: str):
-    """The Blender material of the shared material model (see the module docstring)."""
+def material(bpy, m: MaterialSpec, name: str, base_dir: Path | None = None,
+             field: str = "material"):
+    """The Blender material of the shared material model (see the module docstring);
+    ``base_dir`` resolves a relative image texture path, ``field`` names ``m`` in errors."""
     mat, nodes, links, out = _new_material(bpy, name)
     if m.transmission > 0.0 and m.thin:
         links.new(_thin_pane(nodes, links, m.ior), out.inputs["Surface"])
         return mat
     bsdf = nodes.new("ShaderNodeBsdfPrincipled")
-    tex = texture_image(m)
+    tex = texture_image(m, base_dir, field)
     if tex is None:
         bsdf.inputs["Base Color"].default_value = (*_rgb(m.base_color), 1.0)
     else:
@@ -403,7 +408,8 @@ def build_scene(bpy, spec: SceneSpec, rig: StereoRig, base_dir: Path | None) -> 
     for i, obj in enumerate(spec.objects):
         vertices, faces, uv, normals = _object_geometry(obj, base_dir, f"objects[{i}]")
         b = _mesh_object(bpy, scene, f"o{i}", vertices, faces, uv, normals)
-        b.data.materials.append(material(bpy, obj.material, f"o{i}"))
+        b.data.materials.append(material(bpy, obj.material, f"o{i}", base_dir,
+                                         f"objects[{i}].material"))
         objects.append((b, obj))
     _world(bpy, scene, spec)
     _lights(bpy, scene, spec)

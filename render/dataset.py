@@ -31,6 +31,10 @@ CONVENTIONS = {
 }
 
 
+#: ``dataset.json`` keys that must match for a run to resume into an existing folder.
+IDENTITY_KEYS = ("config", "seed", "texture_pool")
+
+
 def package_versions() -> dict[str, str]:
     """Versions of the packages that determine a sample's bytes."""
     out = {}
@@ -100,9 +104,9 @@ class Dataset:
         if path.exists():
             old = json.loads(path.read_text())
             old.pop("counts", None)
-            if old.get("config") != info.get("config") or old.get("seed") != info.get("seed"):
-                raise SpecError(f"{path}: an existing dataset with another config or seed; "
-                                "use a new --out folder")
+            if any(old.get(k) != info.get(k) for k in IDENTITY_KEYS):
+                raise SpecError(f"{path}: an existing dataset with another config, seed or "
+                                "texture pool (its listing changed); use a new --out folder")
             info["counts"] = json.loads(path.read_text()).get("counts")
         write_json_atomic(path, info)
 

@@ -21,20 +21,8 @@ import numpy as np
 import OpenEXR
 from PIL import Image
 
+from scenes.colour import linear_to_srgb
 from scenes.errors import SpecError
-
-
-# ----------------------------------------------------------------------------- colour
-def linear_to_srgb(x: np.ndarray) -> np.ndarray:
-    """sRGB transfer function (IEC 61966-2-1) on linear values, clipped to [0, 1]."""
-    x = np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
-
-
-def srgb_to_linear(x: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`linear_to_srgb` on values in [0, 1]."""
-    x = np.asarray(x, dtype=np.float64)
-    return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4))
 
 
 # -------------------------------------------------------------------------------- PNG
@@ -175,3 +163,22 @@ def read_kitti_disparity(path: Path) -> tuple[np.ndarray, np.ndarray]:
     if raw.dtype != np.uint16 or raw.ndim != 2:
         raise SpecError(f"{path}: not a KITTI uint16 disparity PNG")
     return raw.astype(np.float32) / 256.0, raw > 0
+
+
+# -------------------------------------------------------------------------------- PLY
+def write_ply(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
+    """Write a triangle mesh as binary little-endian PLY with float64 vertices (``double
+    x, y, z``) and int32 faces, so the vertices read back exactly; the reader is trimesh
+    (``scenes.meshes.load_mesh``)."""
+    vertices = np.ascontiguousarray(vertices, dtype="<f8").reshape(-1, 3)
+    faces = np.asarray(faces).reshape(-1, 3)
+    face = np.empty(len(faces), dtype=[("count", "u1"), ("index", "<i4", (3,))])
+    face["count"], face["index"] = 3, faces
+    header = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(vertices)}\n"
+              "property double x\nproperty double y\nproperty double z\n"
+              f"element face {len(faces)}\nproperty list uchar int vertex_indices\n"
+              "end_header\n")
+    with open(path, "wb") as f:
+        f.write(header.encode("ascii"))
+        f.write(vertices.tobytes())
+        f.write(face.tobytes())

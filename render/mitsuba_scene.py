@@ -23,7 +23,7 @@ import numpy as np
 from render.mitsuba_env import mitsuba
 from render.rig import StereoRig
 from scenes.errors import SpecError
-from scenes.meshes import load_mesh
+from scenes.meshes import box_projected, load_mesh
 from scenes.placement import facing_camera
 from scenes.spec import (
     AreaLight,
@@ -74,8 +74,9 @@ def sensor_dict(rig: StereoRig, view: int, spp: int) -> dict:
     }
 
 
-def bsdf_dict(m: MaterialSpec) -> dict:
-    """Mitsuba ``principled`` BSDF for the shared material model.
+def bsdf_dict(m: MaterialSpec, base_dir: Path | None = None, field: str = "material") -> dict:
+    """Mitsuba ``principled`` BSDF for the shared material model (``base_dir`` resolves a
+    relative image texture path, ``field`` names ``m`` in errors).
 
     Opaque materials are two-sided (as in Blender), so a rectangle renders the same
     whichever way its normal points; transmissive ones stay one-sided for refraction.
@@ -83,7 +84,7 @@ def bsdf_dict(m: MaterialSpec) -> dict:
     roughness or tint: light passes undeflected, reflected by Fresnel at ``ior``.
     """
     mi = mitsuba()
-    tex = texture_image(m)
+    tex = texture_image(m, base_dir, field)
     base = (_spectrum(m.base_color) if tex is None else
             {"type": "bitmap", "bitmap": mi.Bitmap(tex), "raw": True, "filter_type": "bilinear",
              "wrap_mode": "repeat"})
@@ -109,10 +110,12 @@ def bsdf_dict(m: MaterialSpec) -> dict:
 def shape_value(obj: ObjectSpec, base_dir: Path | None, field: str):
     """Mitsuba shape (dict or built mesh) for one object, BSDF attached."""
     mi = mitsuba()
-    bsdf = bsdf_dict(obj.material)
+    bsdf = bsdf_dict(obj.material, base_dir, f"{field}.material")
     if obj.shape.type != "mesh":
         return {"type": obj.shape.type, "to_world": _transform(obj.to_world), "bsdf": bsdf}
     tri = load_mesh(obj.shape, base_dir, field=f"{field}.shape")
+    if obj.material.texture is not None:
+        tri = box_projected(tri)
     props = mi.Properties()
     props["bsdf"] = mi.load_dict(bsdf)
     mesh = mi.Mesh(obj.name, len(tri.vertices), len(tri.faces), props=props,

@@ -13,14 +13,22 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-import trimesh
 
-from render.io import write_exr, write_pfm, write_png_rgb, write_png_u8, write_png_u16
+from render.io import (
+    write_exr,
+    write_pfm,
+    write_ply,
+    write_png_rgb,
+    write_png_u8,
+    write_png_u16,
+)
 from render.masks import nocc_from_masks
 from render.paths import check_output_folder
 from render.rig import StereoRig
 from render.truth import ViewTruth
-from scenes.spec import SceneSpec, ShapeSpec
+from scenes.errors import SpecError
+from scenes.photos import copy_name, file_sha256
+from scenes.spec import ImageTexture, ObjectSpec, SceneSpec, ShapeSpec, resolve_path
 
 SAMPLE_FILES = ("im0.png", "im1.png", "disp0.pfm", "disp1.pfm", "depth0.exr", "depth1.exr",
                 "masks0.png", "masks1.png", "mask0nocc.png", "calib.json", "calib.txt",
@@ -37,13 +45,15 @@ def depth_channels(t: ViewTruth) -> dict[str, np.ndarray]:
 def write_sample_files(folder: Path, spec: SceneSpec, rig: StereoRig,
                        images: tuple[np.ndarray, np.ndarray],
                        truths: tuple[ViewTruth, ViewTruth],
-                       linear: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+                       linear: tuple[np.ndarray, np.ndarray] | None = None,
+                       base_dir: Path | None = None) -> None:
     """Write every file of one sample into an existing, empty ``folder``.
 
     Args:
         images: the two (H, W, 3) uint8 sRGB images (after the sensor model).
         truths: the two views' ground truth.
         linear: optional (H, W, 3) float32 linear radiance per view for im*.exr.
+        base_dir: where the scene's relative image texture paths are resolved.
     """
     for view in (0, 1):
         write_png_rgb(folder / f"im{view}.png", images[view])
@@ -60,20 +70,49 @@ def write_sample_files(folder: Path, spec: SceneSpec, rig: StereoRig,
     valid = np.isfinite(truths[0].depth)
     ndisp = int(np.ceil(truths[0].disparity[valid].max())) + 1 if valid.any() else None
     rig.write_calib_txt(folder / "calib.txt", ndisp=ndisp)
-    (folder / "scene.json").write_text(externalised(spec, folder).to_json())
+    (folder / "scene.json").write_text(externalised(spec, folder, base_dir).to_json())
 
 
-def externalised(spec: SceneSpec, folder: Path) -> SceneSpec:
-    """``spec`` with every inline mesh written to ``folder/meshes/NNN.ply`` (float64 PLY)
-    and referenced by that relative path, so scene.json stays small and re-renderable."""
+def texture_copied(obj: ObjectSpec, folder: Path, base_dir: Path | None, field: str
+                   ) -> ObjectSpec:
+    """``obj`` with its image texture (if any) copied byte for byte to
+    ``folder/textures/<sha256[:16]><suffix>`` and referenced by that relative path and
+    the file's full ``sha256``, so the sample re-renders from its own folder alone."""
+    tex = obj.material.texture
+    if not isinstance(tex, ImageTexture):
+        return obj
+    src = resolve_path(tex.path, base_dir)
+    digest = file_sha256(src)
+    if tex.sha256 not in (None, digest):
+        raise SpecError(f"{field}.material.texture.sha256: {src} changed while the sample "
+                        f"was rendered")
+    rel = copy_name(src, digest)
+    if not (folder / rel).exists():
+        (folder / "textures").mkdir(exist_ok=True)
+        shutil.copyfile(src, folder / rel)
+    tex = tex.model_copy(update={"path": rel, "sha256": digest})
+    return obj.model_copy(update={"material": obj.material.model_copy(update={"texture": tex})})
+
+
+def externalised(spec: SceneSpec, folder: Path, base_dir: Path | None = None) -> SceneSpec:
+    """``spec`` with every mesh in ``folder/meshes/NNN.<ext>`` (NNN the object index):
+    inline meshes written as float64 PLY (exact), mesh files (resolved from ``base_dir``) copied
+    byte for byte; and every image texture copied to ``folder/textures/``
+    (:func:`texture_copied`). All are referenced by paths relative to ``folder``, so
+    scene.json stays small and the folder re-renders on its own."""
     objects = []
     for i, obj in enumerate(spec.objects):
-        if obj.shape.type == "mesh" and obj.shape.vertices is not None:
+        obj = texture_copied(obj, folder, base_dir, f"objects[{i}]")
+        if obj.shape.type == "mesh":
             (folder / "meshes").mkdir(exist_ok=True)
-            rel = f"meshes/{i:03d}.ply"
-            mesh = trimesh.Trimesh(np.asarray(obj.shape.vertices, np.float64),
-                                   np.asarray(obj.shape.faces, np.int64), process=False)
-            mesh.export(folder / rel)
+            if obj.shape.vertices is not None:
+                rel = f"meshes/{i:03d}.ply"
+                write_ply(folder / rel, np.asarray(obj.shape.vertices, np.float64),
+                          np.asarray(obj.shape.faces, np.int64))
+            else:
+                src = resolve_path(obj.shape.path, base_dir)
+                rel = f"meshes/{i:03d}{src.suffix.lower()}"
+                shutil.copyfile(src, folder / rel)
             obj = obj.model_copy(update={"shape": ShapeSpec(type="mesh", path=rel)})
         objects.append(obj)
     return spec.model_copy(update={"objects": objects})

@@ -16,7 +16,7 @@ import io
 import numpy as np
 from PIL import Image
 
-from render.io import linear_to_srgb
+from scenes.colour import linear_to_srgb
 from scenes.spec import SensorSpec
 
 

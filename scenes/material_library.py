@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from scenes.spec import TEXTURE_TYPES, MaterialSpec
+from scenes.spec import PROCEDURAL_TYPES, MaterialSpec
 
 
 def _colour(rng: np.random.Generator, lo: float = 0.1, hi: float = 0.9) -> list[float]:
@@ -21,35 +21,75 @@ def _seed(rng: np.random.Generator) -> int:
     return int(rng.integers(0, 2**31 - 1))
 
 
-def random_texture(rng: np.random.Generator, kind: str | None = None) -> dict:
-    """A random procedural texture dict (noise, checker, stripes, wood, marble, tiles,
-    dead_leaves, color_noise, voronoi, warped), each with its own seed where seeded."""
-    kind = kind or str(rng.choice(list(TEXTURE_TYPES)))
+#: Share of random textures that are a mixture of two, and share given a colour jitter.
+MIX_SHARE, HSV_SHARE = 0.2, 0.4
+
+
+def random_hsv(rng: np.random.Generator) -> dict:
+    """A random colour-space jitter (``hsv`` of a texture): hue turned by up to 40 degrees
+    with a smooth variation of up to 60, saturation x0.5-1.6, value x0.8-1.2."""
+    return {"hue": float(rng.uniform(-40, 40)), "hue_variation": float(rng.uniform(0, 60)),
+            "saturation": float(rng.uniform(0.5, 1.6)), "value": float(rng.uniform(0.8, 1.2)),
+            "scale": float(rng.uniform(0.1, 0.5)), "seed": _seed(rng)}
+
+
+def _procedural(kind: str, rng: np.random.Generator) -> dict:
+    """A random texture dict of one procedural ``kind`` (PROCEDURAL_TYPES); only that
+    kind's parameters are drawn."""
     scale = float(rng.uniform(0.02, 0.15))
-    color2 = _colour(rng, 0.0, 1.0)
-    return {
-        "noise": {"type": "noise", "scale": scale, "seed": _seed(rng),
-                  "octaves": int(rng.integers(2, 6)), "amplitude": float(rng.uniform(0.4, 0.9))},
-        "checker": {"type": "checker", "scale": scale, "color2": color2},
-        "stripes": {"type": "stripes", "scale": scale, "angle": float(rng.uniform(0, 180)),
-                    "color2": color2},
-        "wood": {"type": "wood", "scale": scale / 2, "seed": _seed(rng)},
-        "marble": {"type": "marble", "scale": scale, "seed": _seed(rng)},
-        "tiles": {"type": "tiles", "scale": scale, "aspect": float(rng.choice([1.0, 2.0])),
-                  "offset": float(rng.choice([0.0, 0.5])), "color2": color2},
-        "dead_leaves": {"type": "dead_leaves", "seed": _seed(rng),
-                        "max_radius": float(rng.uniform(0.05, 0.25)),
-                        "jitter": float(rng.uniform(0.4, 0.9))},
-        "color_noise": {"type": "color_noise", "scale": scale * 2, "seed": _seed(rng),
-                        "octaves": int(rng.integers(3, 7)),
-                        "amplitude": float(rng.uniform(0.4, 0.9))},
-        "voronoi": {"type": "voronoi", "scale": scale, "seed": _seed(rng),
-                    "jitter": float(rng.uniform(0.3, 0.9)),
-                    "edge": float(rng.uniform(0.0, 0.01)), "color2": color2},
-        "warped": {"type": "warped", "pattern": str(rng.choice(["stripes", "grid"])),
-                   "scale": scale, "angle": float(rng.uniform(0, 180)),
-                   "warp": float(rng.uniform(0.01, 0.1)), "seed": _seed(rng), "color2": color2},
-    }[kind]
+    draws = {
+        "noise": lambda: {"scale": scale, "seed": _seed(rng), "octaves": int(rng.integers(2, 6)),
+                          "amplitude": float(rng.uniform(0.4, 0.9))},
+        "checker": lambda: {"scale": scale, "color2": _colour(rng, 0.0, 1.0)},
+        "stripes": lambda: {"scale": scale, "angle": float(rng.uniform(0, 180)),
+                            "color2": _colour(rng, 0.0, 1.0)},
+        "wood": lambda: {"scale": scale / 2, "seed": _seed(rng)},
+        "marble": lambda: {"scale": scale, "seed": _seed(rng)},
+        "tiles": lambda: {"scale": scale, "aspect": float(rng.choice([1.0, 2.0])),
+                          "offset": float(rng.choice([0.0, 0.5])),
+                          "color2": _colour(rng, 0.0, 1.0)},
+        "dead_leaves": lambda: {"seed": _seed(rng), "max_radius": float(rng.uniform(0.05, 0.25)),
+                                "jitter": float(rng.uniform(0.4, 0.9))},
+        "color_noise": lambda: {"scale": scale * 2, "seed": _seed(rng),
+                                "octaves": int(rng.integers(3, 7)),
+                                "amplitude": float(rng.uniform(0.4, 0.9))},
+        "voronoi": lambda: {"scale": scale, "seed": _seed(rng),
+                            "jitter": float(rng.uniform(0.3, 0.9)),
+                            "edge": float(rng.uniform(0.0, 0.01)),
+                            "color2": _colour(rng, 0.0, 1.0)},
+        "warped": lambda: {"pattern": str(rng.choice(["stripes", "grid"])), "scale": scale,
+                           "angle": float(rng.uniform(0, 180)),
+                           "warp": float(rng.uniform(0.01, 0.1)), "seed": _seed(rng),
+                           "color2": _colour(rng, 0.0, 1.0)},
+        "text": lambda: {"size": scale / 3, "line_spacing": float(rng.uniform(1.2, 2.0)),
+                         "columns": int(rng.integers(1, 4)), "seed": _seed(rng),
+                         "color2": _colour(rng, 0.0, 0.4)},
+        "halftone": lambda: {"scale": scale / 3, "angle": float(rng.uniform(0, 90)),
+                             "tone_scale": float(rng.uniform(0.1, 0.5)), "seed": _seed(rng),
+                             "color2": _colour(rng, 0.0, 0.5)},
+    }
+    return {"type": kind, **draws[kind]()}
+
+
+def random_texture(rng: np.random.Generator, kind: str | None = None) -> dict:
+    """A random texture dict, each with its own seeds and parameters.
+
+    With ``kind`` (one of PROCEDURAL_TYPES): that kind, no jitter. Without: a procedural
+    kind drawn uniformly, or (:data:`MIX_SHARE`) a ``mix`` of two of them over two base
+    colours, then (:data:`HSV_SHARE`) a random ``hsv`` colour-space jitter.
+    """
+    if kind is not None:
+        return _procedural(kind, rng)
+    if rng.random() < MIX_SHARE:
+        a, b = (_procedural(str(k), rng) for k in rng.choice(list(PROCEDURAL_TYPES), 2))
+        tex = {"type": "mix", "a": a, "b": b, "color2": _colour(rng),
+               "scale": float(rng.uniform(0.1, 0.5)), "threshold": float(rng.uniform(0.3, 0.7)),
+               "softness": float(rng.uniform(0.0, 0.1)), "seed": _seed(rng)}
+    else:
+        tex = _procedural(str(rng.choice(list(PROCEDURAL_TYPES))), rng)
+    if rng.random() < HSV_SHARE:
+        tex["hsv"] = random_hsv(rng)
+    return tex
 
 
 def matte_plastic(rng, textured=True):
@@ -111,6 +151,8 @@ def textureless(rng, textured=False):
 
 
 def snow(rng=None, textured=True):
+    """Snow cover; with ``rng`` its noise has a seed of its own (else seed 7)."""
     return MaterialSpec(base_color=[0.9, 0.92, 0.95], roughness=0.7,
-                        texture={"type": "noise", "scale": 0.03, "seed": 7, "amplitude": 0.15})
+                        texture={"type": "noise", "scale": 0.03, "amplitude": 0.15,
+                                 "seed": 7 if rng is None else _seed(rng)})
 

@@ -37,6 +37,30 @@ def shape_from_trimesh(mesh: trimesh.Trimesh) -> ShapeSpec:
                      faces=np.asarray(mesh.faces, int).tolist())
 
 
+def box_projected(mesh: TriangleMesh) -> TriangleMesh:
+    """``mesh`` if it has texture coordinates, else its triangles with box-projected ones
+    (per face corner: every face gets its own three vertices, at the same positions, so
+    the surface is unchanged). Both backends texture a UV-less mesh through this.
+
+    Each face is projected along the axis its normal is closest to, onto the other two
+    axes; coordinates are measured from the mesh's bounding-box corner in units of its
+    largest extent, so one UV unit spans the whole mesh (as UV [0, 1] spans a primitive).
+    """
+    if mesh.uv is not None:
+        return mesh
+    vertices, faces = mesh.vertices, mesh.faces
+    corners = vertices[faces]  # (F, 3, 3)
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    axis = np.argmax(np.abs(normal), axis=1)
+    lo = vertices.min(axis=0)
+    extent = max(float(np.ptp(vertices, axis=0).max()), 1e-12)
+    planes = np.array([[1, 2], [2, 0], [0, 1]])[axis]  # the two axes other than ``axis``
+    local = (corners - lo) / extent
+    uv = np.take_along_axis(local, planes[:, None, :].repeat(3, 1), axis=2)
+    return TriangleMesh(corners.reshape(-1, 3), np.arange(3 * len(faces)).reshape(-1, 3),
+                        uv.reshape(-1, 2))
+
+
 def load_mesh(shape: ShapeSpec, base_dir: Path | None, field: str = "shape") -> TriangleMesh:
     """Triangles of a mesh shape (file through trimesh, or inline arrays), validated.
 

@@ -206,7 +206,29 @@ class RigSpec(Strict):
         return self
 
 
-class NoiseTexture(Strict):
+class HSVJitter(Strict):
+    """Colour-space jitter of a texture's image, applied in HSV (of the linear RGB values)
+    after the pattern: hue rotated by ``hue`` degrees plus a smooth field of up to
+    ``hue_variation`` degrees (value noise of period ``scale`` in UV, ``seed``),
+    saturation times ``saturation``, value times ``value`` (clipped to [0, 1])."""
+
+    hue: float = Field(default=0.0, ge=-180.0, le=180.0)
+    hue_variation: float = Field(default=0.0, ge=0.0, le=180.0)
+    saturation: float = Field(default=1.0, ge=0.0, le=4.0)
+    value: float = Field(default=1.0, ge=0.0, le=4.0)
+    scale: float = Field(default=0.25, gt=0, le=1)
+    seed: Seed = 0
+
+
+class TextureBase(Strict):
+    """What every texture has: its bitmap size ``resolution`` (texels per side over UV
+    [0, 1]^2) and an optional colour-space jitter ``hsv``."""
+
+    resolution: int = Field(default=512, ge=8, le=8192)
+    hsv: HSVJitter | None = None
+
+
+class NoiseTexture(TextureBase):
     """Multi-octave value noise modulating the base colour.
 
     ``scale`` is the period of the coarsest octave in UV units (UV spans [0, 1]);
@@ -218,19 +240,17 @@ class NoiseTexture(Strict):
     seed: Seed = 0
     octaves: int = Field(default=4, ge=1, le=8)
     amplitude: Unit = 0.6
-    resolution: int = Field(default=512, ge=8, le=8192)
 
 
-class CheckerTexture(Strict):
+class CheckerTexture(TextureBase):
     """Checkerboard between ``base_color`` and ``color2``, ``scale`` = square size in UV."""
 
     type: Literal["checker"]
     scale: float = Field(gt=0, le=1)
     color2: RGB = Field(default_factory=lambda: [0.1, 0.1, 0.1])
-    resolution: int = Field(default=512, ge=8, le=8192)
 
 
-class StripesTexture(Strict):
+class StripesTexture(TextureBase):
     """Parallel stripes of period ``scale`` (UV units) at ``angle`` degrees from the u axis."""
 
     type: Literal["stripes"]
@@ -238,10 +258,9 @@ class StripesTexture(Strict):
     angle: float = 0.0
     duty: float = Field(default=0.5, gt=0, lt=1)
     color2: RGB = Field(default_factory=lambda: [0.1, 0.1, 0.1])
-    resolution: int = Field(default=512, ge=8, le=8192)
 
 
-class WoodTexture(Strict):
+class WoodTexture(TextureBase):
     """Wood-like rings: concentric bands of spacing ``scale`` (UV) warped by noise."""
 
     type: Literal["wood"]
@@ -249,10 +268,9 @@ class WoodTexture(Strict):
     seed: Seed = 0
     turbulence: Unit = 0.3
     color2: RGB = Field(default_factory=lambda: [0.35, 0.2, 0.08])
-    resolution: int = Field(default=512, ge=8, le=8192)
 
 
-class MarbleTexture(Strict):
+class MarbleTexture(TextureBase):
     """Marble-like veins: sin(u / scale + turbulence * noise), blended to ``color2``."""
 
     type: Literal["marble"]
@@ -260,10 +278,9 @@ class MarbleTexture(Strict):
     seed: Seed = 0
     turbulence: float = Field(default=4.0, ge=0, le=20)
     color2: RGB = Field(default_factory=lambda: [0.25, 0.25, 0.28])
-    resolution: int = Field(default=512, ge=8, le=8192)
 
 
-class TilesTexture(Strict):
+class TilesTexture(TextureBase):
     """Repetitive tiles or bricks: cells of ``scale`` (UV) separated by ``color2`` mortar.
 
     ``offset`` shifts every other row by that fraction of a cell (0.5 = running bond).
@@ -275,10 +292,9 @@ class TilesTexture(Strict):
     mortar: float = Field(default=0.08, ge=0, lt=0.5)
     offset: Unit = 0.0
     color2: RGB = Field(default_factory=lambda: [0.15, 0.15, 0.15])
-    resolution: int = Field(default=512, ge=8, le=8192)
 
 
-class DeadLeavesTexture(Strict):
+class DeadLeavesTexture(TextureBase):
     """Dead-leaves occlusion model: discs of radius ``r`` in [``min_radius``, ``max_radius``]
     (UV) with density ~ r^-3 (scale invariant, 1/f-like spectrum) dropped front to back
     until the image is covered; each disc is ``base_color`` times a random factor per
@@ -289,7 +305,6 @@ class DeadLeavesTexture(Strict):
     max_radius: float = Field(default=0.15, gt=0, le=1)
     seed: Seed = 0
     jitter: Unit = 0.7
-    resolution: int = Field(default=512, ge=8, le=8192)
 
 
 class ColorNoiseTexture(NoiseTexture):
@@ -299,7 +314,7 @@ class ColorNoiseTexture(NoiseTexture):
     type: Literal["color_noise"]
 
 
-class VoronoiTexture(Strict):
+class VoronoiTexture(TextureBase):
     """Cellular (Voronoi) pattern: random sites about ``scale`` (UV) apart, each cell the
     base colour times a random factor per channel in ``1 +- jitter``, cell borders of
     width ``edge`` (UV) in ``color2``."""
@@ -310,10 +325,9 @@ class VoronoiTexture(Strict):
     jitter: Unit = 0.6
     edge: float = Field(default=0.004, ge=0, le=0.2)
     color2: RGB = Field(default_factory=lambda: [0.1, 0.1, 0.1])
-    resolution: int = Field(default=512, ge=8, le=8192)
 
 
-class WarpedTexture(Strict):
+class WarpedTexture(TextureBase):
     """Stripes or a grid of period ``scale`` (UV) at ``angle`` degrees, the UV coordinates
     displaced by value noise of amplitude ``warp`` (UV); lines in ``color2``."""
 
@@ -324,14 +338,90 @@ class WarpedTexture(Strict):
     warp: float = Field(default=0.05, ge=0, le=1)
     seed: Seed = 0
     color2: RGB = Field(default_factory=lambda: [0.1, 0.1, 0.1])
-    resolution: int = Field(default=512, ge=8, le=8192)
 
 
-TEXTURE_TYPES = ("noise", "checker", "stripes", "wood", "marble", "tiles", "dead_leaves",
-                 "color_noise", "voronoi", "warped")
+class PrintTexture(TextureBase):
+    """What the print-like textures share: a ``seed`` and the ``color2`` of their ink,
+    printed on the base colour."""
+
+    seed: Seed = 0
+    color2: RGB = Field(default_factory=lambda: [0.05, 0.05, 0.05])
+
+
+class TextTexture(PrintTexture):
+    """Print-like text: lines of random words (letters and digits) in Pillow's built-in
+    font, characters ``size`` (UV) high, lines ``line_spacing`` * ``size`` apart,
+    ``columns`` columns per UV width."""
+
+    type: Literal["text"]
+    size: float = Field(default=0.03, ge=0.005, le=0.5)
+    line_spacing: float = Field(default=1.4, ge=1.0, le=4.0)
+    columns: int = Field(default=1, ge=1, le=8)
+
+
+class HalftoneTexture(PrintTexture):
+    """Print-like halftone: ink dots on a square screen of period ``scale`` (UV) at
+    ``angle`` degrees, each dot's area the local tone of value noise (period
+    ``tone_scale``, ``seed``), as printed pictures are made."""
+
+    type: Literal["halftone"]
+    scale: float = Field(gt=0, le=1)
+    angle: float = 45.0
+    tone_scale: float = Field(default=0.25, gt=0, le=1)
+
+
+class ImageTexture(TextureBase):
+    """A photograph (PNG or JPEG, ``path`` relative to the scene file's folder), its sRGB
+    values decoded to linear and multiplied by the base colour. One copy of the image
+    spans ``scale`` of the UV width (its height keeps the photo's aspect ratio) and
+    repeats; ``rotation`` (degrees) turns it about the UV centre. ``sha256``, when given,
+    must be the file's hash (a re-render then sees the same file or fails)."""
+
+    type: Literal["image"]
+    path: str = Field(min_length=1)
+    scale: float = Field(default=1.0, gt=0, le=16)
+    rotation: float = Field(default=0.0, ge=-360.0, le=360.0)
+    sha256: Annotated[str, Field(pattern="^[0-9a-f]{64}$")] | None = None
+
+    @model_validator(mode="after")
+    def _readable(self, info: ValidationInfo) -> ImageTexture:
+        base = (info.context or {}).get("base_dir")
+        if base is not None and not resolve_path(self.path, base).is_file():
+            raise ValueError(f"texture image not found: {self.path}")
+        return self
+
+
+#: The procedural textures a mixture blends (every texture but ``image`` and ``mix``).
+Procedural = Annotated[NoiseTexture | CheckerTexture | StripesTexture | WoodTexture
+                       | MarbleTexture | TilesTexture | DeadLeavesTexture | ColorNoiseTexture
+                       | VoronoiTexture | WarpedTexture | TextTexture | HalftoneTexture,
+                       Field(discriminator="type")]
+
+
+class MixTexture(TextureBase):
+    """Two procedural textures blended by a value-noise mask (period ``scale`` in UV,
+    ``seed``): ``a`` over the base colour where the mask is below ``threshold``, ``b``
+    over ``color2`` above it, a smooth transition ``softness`` wide. Both are drawn at
+    the mixture's ``resolution``."""
+
+    type: Literal["mix"]
+    a: Procedural
+    b: Procedural
+    color2: RGB = Field(default_factory=lambda: [0.5, 0.5, 0.5])
+    scale: float = Field(default=0.3, gt=0, le=1)
+    threshold: Unit = 0.5
+    softness: float = Field(default=0.05, ge=0.0, le=0.5)
+    seed: Seed = 0
+
+
+#: Kinds that the families draw at random (``material_library.random_texture``).
+PROCEDURAL_TYPES = ("noise", "checker", "stripes", "wood", "marble", "tiles", "dead_leaves",
+                    "color_noise", "voronoi", "warped", "text", "halftone")
+TEXTURE_TYPES = (*PROCEDURAL_TYPES, "mix", "image")
 Texture = Annotated[NoiseTexture | CheckerTexture | StripesTexture | WoodTexture | MarbleTexture
                     | TilesTexture | DeadLeavesTexture | ColorNoiseTexture | VoronoiTexture
-                    | WarpedTexture, Field(discriminator="type")]
+                    | WarpedTexture | TextTexture | HalftoneTexture | MixTexture | ImageTexture,
+                    Field(discriminator="type")]
 
 
 class MaterialSpec(Strict):

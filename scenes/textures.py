@@ -1,22 +1,33 @@
-"""Procedural textures as seeded numpy images (UV space), shared by every backend.
+"""Textures as seeded numpy images (UV space), shared by every backend.
 
 A texture is an image over UV in [0, 1]^2 (row 0 at v = 0, as Mitsuba's bitmap reads it).
 Values are linear reflectances in [0, 1] (base colour times the pattern), RGB float32.
+Procedural kinds are drawn here; ``image`` textures (photographs) in
+:mod:`scenes.photos`; every kind may end with a colour-space jitter (``hsv``).
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+from PIL import Image, ImageDraw, ImageFont
 from scipy.spatial import cKDTree
 
+from scenes.photos import photo_image
 from scenes.spec import (
     CheckerTexture,
     ColorNoiseTexture,
     DeadLeavesTexture,
+    HalftoneTexture,
+    HSVJitter,
+    ImageTexture,
     MarbleTexture,
     MaterialSpec,
+    MixTexture,
     NoiseTexture,
     StripesTexture,
+    TextTexture,
     TilesTexture,
     VoronoiTexture,
     WarpedTexture,
@@ -25,6 +36,10 @@ from scenes.spec import (
 
 #: Most discs a dead-leaves texture drops (the rest of the image keeps the base colour).
 MAX_LEAVES = 6000
+#: Characters of the text texture's random words (and their share of capitals).
+LETTERS, DIGITS = "abcdefghijklmnopqrstuvwxyz", "0123456789"
+#: Least glyph height (texels) of the text texture; smaller sizes are drawn at this one.
+MIN_GLYPH_PX = 4
 
 
 def value_noise(res: int, period: float, octaves: int, rng: np.random.Generator) -> np.ndarray:
@@ -123,15 +138,106 @@ def _rich_pattern(tex, base: np.ndarray) -> np.ndarray | None:
     return None  # pragma: no cover
 
 
+def text_image(tex: TextTexture) -> np.ndarray:
+    """(res, res) float64 ink coverage in [0, 1] of a text texture: ragged lines of random
+    words (1-9 characters, some capitalised or digits) in Pillow's built-in font, columns
+    side by side, an empty line now and then between paragraphs."""
+    res, rng = tex.resolution, np.random.default_rng(tex.seed)
+    px = max(MIN_GLYPH_PX, round(tex.size * res))
+    font = ImageFont.load_default(size=px)
+    canvas = Image.new("L", (res, res), 0)
+    draw = ImageDraw.Draw(canvas)
+    step, width = max(1, round(tex.line_spacing * px)), res / tex.columns
+    for col in range(tex.columns):
+        x0, limit = col * width + px / 2, width - px
+        for y in range(-px // 2, res, step):
+            if rng.random() < 0.08:
+                continue  # paragraph break
+            words: list[str] = []
+            fill = limit * float(rng.uniform(0.6, 1.0))  # ragged right edge
+            while True:
+                n = int(rng.integers(1, 10))
+                chars = rng.choice(list(DIGITS if rng.random() < 0.1 else LETTERS), n)
+                word = "".join(chars)
+                word = word.capitalize() if rng.random() < 0.2 else word
+                if draw.textlength(" ".join([*words, word]), font=font) > fill:
+                    break
+                words.append(word)
+            draw.text((x0, y), " ".join(words), fill=255, font=font)
+    return np.asarray(canvas, dtype=np.float64) / 255.0
+
+
+def halftone_image(tex: HalftoneTexture) -> np.ndarray:
+    """(res, res) float64 ink coverage of a halftone screen: round dots on a square grid
+    of period ``scale`` at ``angle``, each of area ``tone`` (value noise stretched to
+    [0, 1]) of its cell, edges anti-aliased over one texel."""
+    res = tex.resolution
+    u, v = _uv_grid(res)
+    a = np.radians(tex.angle)
+    x = (u * np.cos(a) + v * np.sin(a)) / tex.scale
+    y = (v * np.cos(a) - u * np.sin(a)) / tex.scale
+    dist = np.hypot(x % 1.0 - 0.5, y % 1.0 - 0.5)  # cell units
+    n = value_noise(res, tex.tone_scale, 3, np.random.default_rng(tex.seed))
+    tone = np.clip(1.8 * (n - 0.5) + 0.5, 0.0, 1.0)
+    texel = 1.0 / (tex.scale * res)  # a texel in cell units
+    return np.clip((np.sqrt(tone / np.pi) - dist) / texel + 0.5, 0.0, 1.0)
+
+
+def mix_image(tex: MixTexture, base: np.ndarray) -> np.ndarray:
+    """(res, res, 3) float64 blend of ``tex.a`` over ``base`` and ``tex.b`` over
+    ``tex.color2`` by a smoothstep of value noise around ``threshold``."""
+    res = tex.resolution
+    n = value_noise(res, tex.scale, 3, np.random.default_rng(tex.seed))
+    if tex.softness > 0:
+        t = np.clip((n - tex.threshold + tex.softness) / (2 * tex.softness), 0.0, 1.0)
+        w = t * t * (3 - 2 * t)
+    else:
+        w = (n >= tex.threshold).astype(float)
+    a = pattern_image(tex.a.model_copy(update={"resolution": res}), base)
+    b = pattern_image(tex.b.model_copy(update={"resolution": res}),
+                      np.asarray(tex.color2, dtype=np.float64))
+    return a * (1 - w[..., None]) + b * w[..., None]
+
+
+def hsv_jitter(img: np.ndarray, jitter: HSVJitter) -> np.ndarray:
+    """(res, res, 3) float64: ``img`` (clipped to [0, 1]) with its hue turned by
+    ``jitter.hue`` plus a smooth field of up to ``jitter.hue_variation`` degrees, its
+    saturation and value scaled (clipped), through scikit-image's HSV conversion."""
+    from skimage.color import hsv2rgb, rgb2hsv
+
+    hsv = rgb2hsv(np.clip(img, 0.0, 1.0))
+    shift = np.full(img.shape[:2], jitter.hue / 360.0)
+    if jitter.hue_variation > 0:
+        n = value_noise(img.shape[0], jitter.scale, 2, np.random.default_rng(jitter.seed))
+        shift += jitter.hue_variation / 360.0 * (2.0 * n - 1.0)
+    hsv[..., 0] = (hsv[..., 0] + shift) % 1.0
+    hsv[..., 1] = np.clip(hsv[..., 1] * jitter.saturation, 0.0, 1.0)
+    hsv[..., 2] = np.clip(hsv[..., 2] * jitter.value, 0.0, 1.0)
+    return hsv2rgb(hsv)
+
+
 def pattern_image(tex, base: np.ndarray) -> np.ndarray:
-    """(res, res, 3) float64 image of a texture spec over base colour ``base`` (3,)."""
+    """(res, res, 3) float64 image of a procedural texture spec (any kind but ``image``)
+    over base colour ``base`` (3,), its ``hsv`` jitter applied."""
+    img = _pattern(tex, base)
+    return img if tex.hsv is None else hsv_jitter(img, tex.hsv)
+
+
+def _pattern(tex, base: np.ndarray) -> np.ndarray:
+    """(res, res, 3) float64 image of a procedural texture before its ``hsv`` jitter."""
     res = tex.resolution
     if (rich := _rich_pattern(tex, base)) is not None:
         return rich
+    if isinstance(tex, MixTexture):
+        return mix_image(tex, base)
+    other = np.asarray(getattr(tex, "color2", base), dtype=np.float64)
+    if isinstance(tex, TextTexture):
+        return _blend(base, other, text_image(tex))
+    if isinstance(tex, HalftoneTexture):
+        return _blend(base, other, halftone_image(tex))
     if isinstance(tex, NoiseTexture):
         n = value_noise(res, tex.scale, tex.octaves, np.random.default_rng(tex.seed))
         return base[None, None, :] * (1.0 + tex.amplitude * (2.0 * n - 1.0))[..., None]
-    other = np.asarray(tex.color2, dtype=np.float64)
     u, v = _uv_grid(res)
     if isinstance(tex, CheckerTexture):
         odd = (np.floor(u / tex.scale) + np.floor(v / tex.scale)) % 2 == 1
@@ -158,9 +264,21 @@ def pattern_image(tex, base: np.ndarray) -> np.ndarray:
     raise TypeError(f"unknown texture {type(tex).__name__}")  # pragma: no cover
 
 
-def texture_image(material: MaterialSpec) -> np.ndarray | None:
-    """The material's base-colour texture, (res, res, 3) float32 linear, or None if flat."""
-    if material.texture is None:
+def texture_image(material: MaterialSpec, base_dir: Path | None = None,
+                  field: str = "material") -> np.ndarray | None:
+    """The material's base-colour texture, (res, res, 3) float32 linear, or None if flat.
+
+    ``base_dir`` is where a relative ``image`` path is resolved (the scene file's folder);
+    ``field`` names the material in errors (``objects[3].material``): a missing or
+    unreadable image raises :class:`SpecError` naming ``<field>.texture.path`` and the file.
+    """
+    tex = material.texture
+    if tex is None:
         return None
-    img = pattern_image(material.texture, np.asarray(material.base_color, dtype=np.float64))
+    base = np.asarray(material.base_color, dtype=np.float64)
+    if isinstance(tex, ImageTexture):
+        img = photo_image(tex, base, base_dir, f"{field}.texture")
+        img = img if tex.hsv is None else hsv_jitter(img, tex.hsv)
+    else:
+        img = pattern_image(tex, base)
     return np.clip(img, 0.0, 1.0).astype(np.float32)

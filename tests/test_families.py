@@ -120,14 +120,17 @@ def test_weather_leaves_ground_truth_untouched(condition, tmp_path):
 def test_sensor_parameters_are_saved_and_applied(tmp_path):
     spec, _ = sample_scene(small("indoor"), seed=2, index=1)
     clean, noisy = spec.to_dict(), spec.to_dict()
-    clean["sensor"] = {}  # identity sensor: plain sRGB encoding of the render
+    # left: identity sensor, plain sRGB encoding of the render; right: 3 EV down, so
+    # that bright rooms do not clip, against which the noisy right view is 1 EV lower
+    clean["sensor"] = {"right": {"exposure_ev": -3.0}}
     noisy["sensor"] = {"left": {"full_well": 50.0, "read_noise": 0.02},
-                       "right": {"exposure_ev": -1.0, "white_balance": [1.2, 1.0, 0.8],
+                       "right": {"exposure_ev": -4.0, "white_balance": [1.2, 1.0, 0.8],
                                  "vignetting": 0.8, "jpeg_quality": 30}}
     render_sample(SceneSpec.from_dict(clean), tmp_path / "clean")
     render_sample(SceneSpec.from_dict(noisy), tmp_path / "noisy")
     saved = json.loads((tmp_path / "noisy" / "scene.json").read_text())["sensor"]
     assert saved["left"]["full_well"] == 50.0 and saved["right"]["jpeg_quality"] == 30
+    assert (read_png(tmp_path / "clean" / "im1.png") < 250).all(-1).mean() > 0.9
     a0, b0, a1, b1 = (read_png(tmp_path / d / f).astype(float)
                       for d, f in (("clean", "im0.png"), ("noisy", "im0.png"),
                                    ("clean", "im1.png"), ("noisy", "im1.png")))

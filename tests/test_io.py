@@ -8,12 +8,10 @@ import pytest
 from conftest import real_data
 
 from render.io import (
-    linear_to_srgb,
     read_exr,
     read_kitti_disparity,
     read_pfm,
     read_png,
-    srgb_to_linear,
     write_exr,
     write_kitti_disparity,
     write_pfm,
@@ -21,6 +19,7 @@ from render.io import (
     write_png_u16,
 )
 from render.masks import Mask, nocc_from_masks
+from scenes.colour import linear_to_srgb, srgb_to_linear
 from scenes.errors import SpecError
 
 

@@ -1,20 +1,29 @@
 """Rich procedural textures (dead leaves, coloured noise, Voronoi, warped stripes and
-grids): seeded and deterministic, natural-image-like spectrum for dead leaves, and no
-effect on the exact ground truth."""
+grids, text, halftone print, mixtures, colour-space jitter): seeded and deterministic,
+natural-image-like spectrum for dead leaves, no effect on the exact ground truth, and
+families that draw the full set without two objects of a sample sharing a texture."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
+from conftest import REPO
 
 from render.api import render_sample
-from scenes.spec import MaterialSpec, SceneSpec
+from scenes.families import FAMILIES, load_family_config, sample_scene
+from scenes.spec import PROCEDURAL_TYPES, MaterialSpec, SceneSpec
 from scenes.textures import texture_image
 
 RICH = {"dead_leaves": {"max_radius": 0.15},
         "color_noise": {"scale": 0.1},
         "voronoi": {"scale": 0.05, "edge": 0.004},
-        "warped": {"scale": 0.05, "pattern": "grid", "warp": 0.05}}
+        "warped": {"scale": 0.05, "pattern": "grid", "warp": 0.05},
+        "text": {"size": 0.06, "columns": 2},
+        "halftone": {"scale": 0.04},
+        "mix": {"a": {"type": "checker", "scale": 0.1},
+                "b": {"type": "noise", "scale": 0.1, "seed": 4}, "scale": 0.3}}
 
 
 def image(kind: str, seed: int, res: int = 128) -> np.ndarray:
@@ -75,3 +84,56 @@ def test_existing_kinds_still_render(kind):
     from scenes.material_library import random_texture
     tex = {**random_texture(np.random.default_rng(0), kind), "resolution": 32}
     assert texture_image(MaterialSpec(texture=tex)).shape == (32, 32, 3)
+
+
+def test_text_is_ink_in_lines_and_halftone_dots_follow_the_tone():
+    text = texture_image(MaterialSpec(base_color=[0.9, 0.9, 0.9], texture={
+        "type": "text", "size": 0.05, "line_spacing": 2.0, "seed": 3, "resolution": 200,
+        "color2": [0.0, 0.0, 0.0]}))[..., 0]
+    ink = text < 0.45
+    assert 0.03 < ink.mean() < 0.5
+    rows = ink.mean(axis=1)  # ink lies in lines with empty leading between them
+    assert (rows == 0).mean() > 0.3 and rows.max() > 0.15
+    tone = {"type": "halftone", "scale": 0.05, "seed": 5, "resolution": 256}
+    dots = texture_image(MaterialSpec(base_color=[1, 1, 1], texture={
+        **tone, "color2": [0, 0, 0]}))[..., 0]
+    assert 0.1 < (dots < 0.5).mean() < 0.9
+    assert not np.array_equal(dots, texture_image(MaterialSpec(base_color=[1, 1, 1], texture={
+        **tone, "seed": 6, "color2": [0, 0, 0]}))[..., 0])
+
+
+def test_mix_blends_its_two_textures_and_hsv_jitter_turns_the_hue():
+    a = {"type": "checker", "scale": 0.1, "color2": [0.1, 0.1, 0.1]}
+    b = {"type": "stripes", "scale": 0.05, "color2": [0.9, 0.9, 0.9]}
+
+    def img(tex, base=(0.8, 0.2, 0.2)):
+        return texture_image(MaterialSpec(base_color=list(base), texture={**tex,
+                                                                          "resolution": 64}))
+    mix = img({"type": "mix", "a": a, "b": b, "color2": [0.2, 0.2, 0.8], "softness": 0.0})
+    only_a, only_b = img(a), img(b, (0.2, 0.2, 0.8))
+    from_a = np.all(mix == only_a, axis=-1)
+    from_b = np.all(mix == only_b, axis=-1)
+    assert np.all(from_a | from_b) and 0.1 < from_a.mean() < 0.9
+    identity = {"hue": 0.0, "saturation": 1.0, "value": 1.0}
+    np.testing.assert_allclose(img({**a, "hsv": identity}), only_a, atol=1e-6)
+    turned = img({**a, "hsv": {**identity, "hue": 120.0}})  # red -> green
+    assert turned[..., 1].mean() > 2 * turned[..., 0].mean()
+    varied = img({**a, "hsv": {**identity, "hue_variation": 90.0, "seed": 1}})
+    assert not np.allclose(varied, only_a) and not np.allclose(varied, img(
+        {**a, "hsv": {**identity, "hue_variation": 90.0, "seed": 2}}))
+
+
+def test_families_draw_the_full_set_and_no_two_objects_share_a_texture():
+    kinds = set()
+    for family in sorted(FAMILIES):
+        cfg = load_family_config(REPO / "configs" / "families" / f"{family}.yaml")
+        for index in range(4):
+            spec, _ = sample_scene(cfg, seed=11, index=index)
+            textured = [o.material for o in spec.objects if o.material.texture is not None]
+            looks = {json.dumps([m.base_color, m.texture.model_dump(mode="json")])
+                     for m in textured}
+            assert len(looks) == len(textured), (family, index)
+            for m in textured:
+                kinds.add(m.texture.type)
+                kinds |= {"hsv"} if m.texture.hsv is not None else set()
+    assert kinds >= {*PROCEDURAL_TYPES, "mix", "hsv"}, sorted(kinds)

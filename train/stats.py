@@ -23,6 +23,14 @@ docs/realism.md:
   by the image width; ``valid``: share of pixels with ground truth;
 * ``sgbm_bad2``: OpenCV SGBM (``train.evaluate.SGBMMethod``) bad-2 (error > 2 px) on
   the valid, non-occluded pixels (all valid pixels without masks).
+* ``spectrum_slope``: slope of the radially averaged power spectrum of the grey image on
+  log-log axes (natural images: about -2), fitted from :data:`SLOPE_BAND` cycles per
+  image to a quarter cycle per pixel over the central square, Hann-windowed;
+* ``colour_spread``: the spread of colours, ``sqrt(var a* + var b*)`` of the CIELAB
+  chromaticity over the pixels (0 for a grey image).
+
+:func:`spectrum_slope` and :func:`colour_spread` also describe texture bitmaps
+(tests/test_texture_statistics.py compares the families' textures with photographs).
 
 Per data set: the median and the 10th / 90th percentiles of each statistic over its
 pairs. The built-in real pair (Middlebury 2014 *Motorcycle* from scikit-image,
@@ -54,6 +62,8 @@ BLUR_SIGMA_PX = 1.0
 TEXTURE_WINDOW_PX = 5
 LOW_TEXTURE_LEVELS_PER_PX = 2.0
 LUMA = (0.299, 0.587, 0.114)
+#: Lowest frequency (cycles per image side) of the spectrum slope fit.
+SLOPE_BAND = 4
 BUILTIN = "Motorcycle (builtin)"
 
 #: statistic -> (column heading, factor for display: 100 for shares in %).
@@ -69,6 +79,8 @@ STATISTICS = {
     "disp_p95": ("disp p95 (% width)", 100.0),
     "valid": ("valid %", 100.0),
     "sgbm_bad2": ("SGBM bad-2 %", 100.0),
+    "spectrum_slope": ("spectrum slope", 1.0),
+    "colour_spread": ("colour spread (Lab)", 1.0),
 }
 
 
@@ -105,6 +117,39 @@ def gradient_statistics(image: np.ndarray) -> tuple[float, float]:
     energy = ndimage.uniform_filter(gx**2 + gy**2, TEXTURE_WINDOW_PX, mode="nearest")
     return (float(np.median(np.hypot(gx, gy))),
             float(np.mean(energy < LOW_TEXTURE_LEVELS_PER_PX**2)))
+
+
+def spectrum_slope(image: np.ndarray) -> float | None:
+    """Log-log slope of the radially averaged power spectrum of ``(H, W, 3)`` levels (or
+    an ``(H, W)`` grey image): the central square of side ``s`` (BT.601 luma), its mean
+    removed, times a 2-D Hann window; power averaged over integer radii ``r`` (``r / s``
+    cycles per pixel) and fitted by a line over ``SLOPE_BAND <= r <= s / 4``. None for
+    an image under 32 pixels a side or without contrast."""
+    grey = image @ np.asarray(LUMA) if image.ndim == 3 else np.asarray(image, np.float64)
+    s = min(grey.shape)
+    if s < 32:
+        return None
+    top, left = (grey.shape[0] - s) // 2, (grey.shape[1] - s) // 2
+    g = grey[top:top + s, left:left + s]
+    g = (g - g.mean()) * np.outer(np.hanning(s), np.hanning(s))
+    power = np.abs(np.fft.fftshift(np.fft.fft2(g))) ** 2
+    y, x = np.indices(power.shape) - s // 2
+    r = np.rint(np.hypot(x, y)).astype(np.int64)
+    profile = np.bincount(r.ravel(), power.ravel()) / np.maximum(np.bincount(r.ravel()), 1)
+    radii = np.arange(SLOPE_BAND, s // 4 + 1)
+    if not np.all(profile[radii] > 0):
+        return None
+    return float(np.polyfit(np.log(radii), np.log(profile[radii]), 1)[0])
+
+
+def colour_spread(image: np.ndarray) -> float:
+    """``sqrt(var a* + var b*)`` over the pixels of ``(H, W, 3)`` sRGB levels 0..255 in
+    CIELAB (D65, scikit-image's ``rgb2lab``): how far the colours spread around their
+    mean chromaticity."""
+    from skimage.color import rgb2lab
+
+    lab = rgb2lab(np.clip(image / 255.0, 0.0, 1.0))
+    return float(np.sqrt(lab[..., 1].var() + lab[..., 2].var()))
 
 
 def photometric_residual(left: np.ndarray, right: np.ndarray, disparity: np.ndarray,
@@ -146,7 +191,8 @@ def pair_statistics(sample: dict, sgbm: bool = True) -> dict:
             "noise_sigma": noise_sigma(left), "gradient_median": gradient, "low_texture": low,
             "lr_residual": photometric_residual(left, right, disp, good),
             **disparity_percentiles(disp, valid), "valid": float(valid.mean()),
-            "sgbm_bad2": sgbm_bad2(sample) if sgbm else None}
+            "sgbm_bad2": sgbm_bad2(sample) if sgbm else None,
+            "spectrum_slope": spectrum_slope(left), "colour_spread": colour_spread(left)}
 
 
 def summarise(pairs: list[dict]) -> dict[str, dict]:
@@ -253,8 +299,9 @@ def markdown_table(result: dict) -> str:
 def figure(results: list[dict], png: Path) -> None:
     """One panel per statistic: per-pair values of each data set side by side (box and
     points)."""
-    fig = Figure(figsize=(16, 10), dpi=80)
-    axes = fig.subplots(3, 4).ravel()
+    rows = -(-len(STATISTICS) // 4)
+    fig = Figure(figsize=(16, 3.4 * rows), dpi=80)
+    axes = fig.subplots(rows, 4).ravel()
     labels = [d["label"] for d in results]
     for ax, (key, (title, factor)) in zip(axes, STATISTICS.items(), strict=False):
         for i, d in enumerate(results):

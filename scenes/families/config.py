@@ -16,10 +16,18 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import AfterValidator, Field, ValidationError, model_validator
+from pydantic import (
+    AfterValidator,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from scenes.errors import SpecError
-from scenes.spec import Strict, format_validation_error, read_structured
+from scenes.photos import pool_images
+from scenes.spec import Strict, format_validation_error, read_structured, resolve_path
 
 Prob = Annotated[float, Field(ge=0.0, le=1.0)]
 
@@ -167,6 +175,31 @@ class IndoorParams(Strict):
     textureless_walls: Prob = 0.5
 
 
+class TexturePool(Strict):
+    """``textures``: photographs from a folder on the families' textured surfaces
+    (docs/scenes.md, "Texture pools").
+
+    ``pool``: a folder searched recursively for PNG and JPEG files; a relative path is
+    taken from the config file's folder (the working directory for a config built in
+    Python) and stored absolute. ``probability``: the chance that each textured diffuse
+    or glossy surface of a sample shows a photo of the pool, none twice in a sample,
+    instead of its procedural texture.
+    """
+
+    pool: str = Field(min_length=1)
+    probability: Prob = 0.5
+
+    @field_validator("pool")
+    @classmethod
+    def _folder_of_photos(cls, value: str, info: ValidationInfo) -> str:
+        path = resolve_path(value, (info.context or {}).get("base_dir")).resolve()
+        if not path.is_dir():
+            raise ValueError(f"texture pool folder not found: {value}")
+        if not pool_images(str(path)):
+            raise ValueError(f"texture pool folder {value} holds no PNG or JPEG file")
+        return str(path)
+
+
 class FamilyConfig(Strict):
     """One family's sampling ranges (see docs/scenes.md)."""
 
@@ -183,6 +216,7 @@ class FamilyConfig(Strict):
     flying: FlyingParams = Field(default_factory=FlyingParams)
     street: StreetParams = Field(default_factory=StreetParams)
     indoor: IndoorParams = Field(default_factory=IndoorParams)
+    textures: TexturePool | None = None
 
     @model_validator(mode="after")
     def _reachable_depths(self) -> FamilyConfig:
@@ -228,10 +262,11 @@ def smallest_flying_object(cfg: FamilyConfig) -> float:
 
 
 def load_family_config(path: Path | str) -> FamilyConfig:
-    """Read and validate a family YAML file (errors name the file and key)."""
+    """Read and validate a family YAML file (errors name the file and key); relative
+    paths in it (``textures.pool``) are taken from the file's folder."""
     path = Path(path)
     data = read_structured(path)
     try:
-        return FamilyConfig.model_validate(data)
+        return FamilyConfig.model_validate(data, context={"base_dir": path.parent.resolve()})
     except ValidationError as exc:
         raise SpecError(format_validation_error(exc, str(path))) from None

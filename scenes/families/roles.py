@@ -13,10 +13,10 @@ def role_material(role: str, rng: np.random.Generator, wet: bool = False,
     """A material for a builder part role; ``wet`` / ``snow`` change ground surfaces."""
     grey = float(rng.uniform(0.35, 0.6))
     if role == "asphalt":
-        return lib.snow() if snow else lib.asphalt(rng, wet=wet)
+        return lib.snow(rng) if snow else lib.asphalt(rng, wet=wet)
     if role in ("concrete", "kerb"):
         if snow:
-            return lib.snow()
+            return lib.snow(rng)
         return MaterialSpec(base_color=[grey] * 3, roughness=0.3 if wet else 0.85,
                             texture={"type": "noise", "scale": 0.05, "seed": int(rng.integers(1e6)),
                                      "amplitude": 0.4})

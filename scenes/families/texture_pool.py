@@ -1,0 +1,63 @@
+"""Photographs of a texture pool (a family config's ``textures``) on a sampled scene.
+
+:func:`draw_pool_textures` runs after the family's sampler, on a generator of its own
+(``sample_scene`` seeds it with ``[seed, index, POOL_STREAM]``), so a pool changes the
+textures of a sample and nothing else: geometry, poses, lights and the sensor are the
+same with or without it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from scenes.families.config import TexturePool
+from scenes.material_library import HSV_SHARE, random_hsv
+from scenes.photos import copy_name, file_sha256, pool_images
+
+#: Third seed word of the pool's generator (the sampler's is ``[seed, index]``).
+POOL_STREAM = 1
+#: Range (UV units, drawn log-uniform) of the span of one copy of a photo: one UV unit
+#: is a primitive's full parameter range or a mesh's largest extent.
+PHOTO_SCALE = (0.3, 1.5)
+#: Range of the grey base colour a photo is multiplied by (its overall reflectance).
+PHOTO_GREY = (0.7, 1.0)
+
+
+def takes_photo(obj: dict) -> bool:
+    """Whether an object dict has a procedural texture on a diffuse or glossy surface
+    (not metal, not transmissive, not a particle): the surfaces a pool may cover."""
+    m = obj["material"]
+    return (m.get("texture") is not None and m["texture"]["type"] != "image"
+            and m.get("metallic", 0.0) <= 0.5 and m.get("transmission", 0.0) == 0.0
+            and "particle" not in obj.get("tags", []))
+
+
+def draw_pool_textures(objects: list[dict], pool: TexturePool, rng: np.random.Generator
+                       ) -> list[dict]:
+    """Give each surface that :func:`takes_photo`, with probability ``pool.probability``,
+    a photo of the pool that no other object of the sample shows (while unused ones
+    remain), at a random scale and rotation, on a grey base colour, sometimes with a
+    colour jitter. Edits ``objects`` in place.
+
+    Returns one record per photo placed: ``object`` (name), ``source`` (the pool file),
+    ``sha256`` (of its bytes) and ``file`` (the copy in the sample folder,
+    :func:`scenes.photos.copy_name`).
+    """
+    images = pool_images(pool.pool)
+    unused = list(range(len(images)))
+    records = []
+    for obj in objects:
+        if not takes_photo(obj) or rng.random() >= pool.probability or not unused:
+            continue
+        path = images[unused.pop(int(rng.integers(len(unused))))]
+        digest = file_sha256(path)
+        tex = {"type": "image", "path": str(path), "sha256": digest,
+               "scale": float(np.exp(rng.uniform(*np.log(PHOTO_SCALE)))),
+               "rotation": float(rng.uniform(-180.0, 180.0))}
+        if rng.random() < HSV_SHARE:
+            tex["hsv"] = random_hsv(rng)
+        obj["material"]["base_color"] = [float(rng.uniform(*PHOTO_GREY))] * 3
+        obj["material"]["texture"] = tex
+        records.append({"object": obj["name"], "source": str(path), "sha256": digest,
+                        "file": copy_name(path, digest)})
+    return records

@@ -1,0 +1,131 @@
+"""Photographs as textures: reading PNG / JPEG files into linear RGB and mapping them onto
+UV with the ``image`` texture's scale, rotation and repeat.
+
+PNG and JPEG files are taken to hold sRGB values (embedded ICC profiles are not applied):
+8-bit values are divided by 255 (16-bit grey PNGs by 65535) and decoded with the sRGB
+transfer function; the EXIF orientation is applied; grey images become three equal
+channels and alpha is dropped.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import io
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageOps
+from scipy import ndimage
+
+from scenes.colour import srgb_to_linear
+from scenes.errors import SpecError
+from scenes.spec import ImageTexture, resolve_path
+
+#: File suffixes of the photographs a texture pool offers (lower case).
+PHOTO_SUFFIXES = (".png", ".jpg", ".jpeg")
+#: The formats Pillow must find in a texture file.
+PHOTO_FORMATS = ("PNG", "JPEG")
+
+
+def file_sha256(path: Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
+
+
+def _decode(raw: bytes) -> np.ndarray:
+    """(H, W, 3) float64 sRGB values in [0, 1] of PNG / JPEG bytes."""
+    with Image.open(io.BytesIO(raw)) as opened:
+        if opened.format not in PHOTO_FORMATS:
+            raise ValueError(f"a {opened.format} file, not PNG or JPEG")
+        im = ImageOps.exif_transpose(opened)
+        if im.mode.startswith("I;16"):
+            grey = np.asarray(im, dtype=np.float64) / 65535.0
+            return np.repeat(grey[..., None], 3, -1)
+        return np.asarray(im.convert("RGB"), dtype=np.float64) / 255.0
+
+
+def read_photo(path: Path, field: str, sha256: str | None = None) -> np.ndarray:
+    """(H, W, 3) float64 linear RGB in [0, 1] of a PNG or JPEG file.
+
+    Raises :class:`SpecError` naming ``field`` and the file when it is missing,
+    unreadable, not a PNG / JPEG, corrupt, or (with ``sha256``) not the file that hash
+    names.
+    """
+    if not path.is_file():
+        raise SpecError(f"{field}.path: texture image not found: {path}")
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise SpecError(f"{field}.path: cannot read {path}: {exc.strerror or exc}") from None
+    if sha256 is not None and hashlib.sha256(raw).hexdigest() != sha256:
+        raise SpecError(f"{field}.sha256: {path} is not the file that was recorded (its "
+                        f"sha256 differs)")
+    try:
+        return srgb_to_linear(_decode(raw))
+    except Exception as exc:  # Pillow raises many types for malformed files
+        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise SpecError(f"{field}.path: cannot read image {path}: {why}") from None
+
+
+def photo_image(tex: ImageTexture, base: np.ndarray, base_dir: Path | None,
+                field: str) -> np.ndarray:
+    """(res, res, 3) float64 texture of an ``image`` texture over base colour ``base`` (3,).
+
+    One copy of the photo spans ``tex.scale`` in u and ``tex.scale * H / W`` in v, turned
+    by ``tex.rotation`` degrees about UV (0.5, 0.5) and repeated; photo row 0 lies towards
+    v = 0. Where a texel covers more than one photo pixel the photo is first reduced with
+    anti-aliasing (``skimage.transform.resize``); sampling is bilinear with wrap-around.
+    """
+    from skimage.transform import resize
+
+    photo = read_photo(resolve_path(tex.path, base_dir), field, tex.sha256)
+    res = tex.resolution
+    h, w = photo.shape[:2]
+    texels = tex.scale * res  # texels across one copy of the photo
+    if texels < w:
+        k = texels / w
+        photo = resize(photo, (max(1, round(h * k)), max(1, round(w * k)), 3),
+                       order=1, anti_aliasing=True, mode="wrap")
+        h, w = photo.shape[:2]
+    c = (np.arange(res) + 0.5) / res - 0.5
+    du, dv = np.meshgrid(c, c)
+    a = np.radians(tex.rotation)
+    pu, pv = np.cos(a) * du + np.sin(a) * dv, np.cos(a) * dv - np.sin(a) * du
+    cols = (pu / tex.scale + 0.5) * w - 0.5
+    rows = pv / tex.scale * w + h / 2 - 0.5
+    img = np.stack([ndimage.map_coordinates(photo[..., k], [rows, cols], order=1,
+                                            mode="grid-wrap") for k in range(3)], -1)
+    return img * base[None, None, :]
+
+
+@functools.lru_cache(maxsize=8)
+def pool_images(folder: str) -> tuple[Path, ...]:
+    """The photographs (PNG / JPEG by suffix, any case) anywhere under ``folder``, sorted
+    by their path relative to it (POSIX form), so a draw by index is the same on every
+    machine. Hidden files and folders are left out. Listed once per process."""
+    root = Path(folder)
+    found = []
+    for p in root.rglob("*"):
+        rel = p.relative_to(root)
+        if (p.suffix.lower() in PHOTO_SUFFIXES and p.is_file()
+                and not any(part.startswith(".") for part in rel.parts)):
+            found.append((rel.as_posix(), p))
+    return tuple(p for _, p in sorted(found))
+
+
+def pool_fingerprint(folder: str) -> dict:
+    """What a texture pool holds, for ``dataset.json``: its folder, the image count, and
+    the sha256 of the listing (relative path and size of each image, one a line)."""
+    images = pool_images(folder)
+    listing = "".join(f"{p.relative_to(folder).as_posix()}\t{p.stat().st_size}\n"
+                      for p in images)
+    return {"folder": folder, "images": len(images),
+            "listing_sha256": hashlib.sha256(listing.encode()).hexdigest()}
+
+
+def copy_name(path: Path, digest: str) -> str:
+    """Where a sample folder keeps its copy of the texture file ``path`` whose sha256 is
+    ``digest``: ``textures/<first 16 hex digits><suffix, lower case>``."""
+    return f"textures/{digest[:16]}{path.suffix.lower()}"
