@@ -24,7 +24,7 @@ import numpy as np
 from render.mitsuba_env import mitsuba
 from render.rig import StereoRig
 from scenes.errors import SpecError
-from scenes.meshes import load_mesh
+from scenes.meshes import box_projected, load_mesh
 from scenes.placement import facing_camera
 from scenes.spec import (
     AreaLight,
@@ -75,8 +75,10 @@ def sensor_dict(rig: StereoRig, view: int, spp: int) -> dict:
     }
 
 
-def bsdf_dict(m: MaterialSpec, bitmaps: dict | None = None) -> dict:
-    """Mitsuba ``principled`` BSDF for the shared material model.
+def bsdf_dict(m: MaterialSpec, bitmaps: dict | None = None, base_dir: Path | None = None,
+              field: str = "material") -> dict:
+    """Mitsuba ``principled`` BSDF for the shared material model (``base_dir`` resolves a
+    relative image texture path, ``field`` names ``m`` in errors).
 
     Opaque materials are two-sided (as in Blender), so a rectangle renders the same
     whichever way its normal points; transmissive ones stay one-sided for refraction.
@@ -90,7 +92,7 @@ def bsdf_dict(m: MaterialSpec, bitmaps: dict | None = None) -> dict:
     key = None if m.texture is None else json.dumps([m.texture.model_dump(mode="json"),
                                                       m.base_color])
     if key is not None and key not in bitmaps:
-        bitmaps[key] = mi.Bitmap(texture_image(m))
+        bitmaps[key] = mi.Bitmap(texture_image(m, base_dir, field))
     base = (_spectrum(m.base_color) if key is None else
             {"type": "bitmap", "bitmap": bitmaps[key], "raw": True, "filter_type": "bilinear",
              "wrap_mode": "repeat"})
@@ -118,10 +120,12 @@ def shape_value(obj: ObjectSpec, base_dir: Path | None, field: str,
     """Mitsuba shape (dict or built mesh) for one object, BSDF attached (``bitmaps``: see
     :func:`bsdf_dict`)."""
     mi = mitsuba()
-    bsdf = bsdf_dict(obj.material, bitmaps)
+    bsdf = bsdf_dict(obj.material, bitmaps, base_dir, f"{field}.material")
     if obj.shape.type != "mesh":
         return {"type": obj.shape.type, "to_world": _transform(obj.to_world), "bsdf": bsdf}
     tri = load_mesh(obj.shape, base_dir, field=f"{field}.shape")
+    if obj.material.texture is not None:
+        tri = box_projected(tri)
     props = mi.Properties()
     props["bsdf"] = mi.load_dict(bsdf)
     mesh = mi.Mesh(obj.name, len(tri.vertices), len(tri.faces), props=props,
