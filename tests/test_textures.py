@@ -129,11 +129,19 @@ def test_families_draw_the_full_set_and_no_two_objects_share_a_texture():
         cfg = load_family_config(REPO / "configs" / "families" / f"{family}.yaml")
         for index in range(4):
             spec, _ = sample_scene(cfg, seed=11, index=index)
-            textured = [o.material for o in spec.objects if o.material.texture is not None]
-            looks = {json.dumps([m.base_color, m.texture.model_dump(mode="json")])
-                     for m in textured}
-            assert len(looks) == len(textured), (family, index)
-            for m in textured:
+            textured = [o for o in spec.objects if o.material.texture is not None]
+            # The parts of one piece (``chair2_0``, ``chair2_1``: legs and seat; a wall's
+            # segments around its openings) share its look, and a window's reveal
+            # (``window0_k``) is part of its wall; any two pieces differ.
+            owner: dict[str, str] = {}
+            for o in sorted(textured, key=lambda o: o.name.startswith("window")):
+                look = json.dumps([o.material.base_color,
+                                   o.material.texture.model_dump(mode="json")])
+                piece = o.name.rsplit("_", 1)[0]
+                if owner.setdefault(look, piece) != piece:
+                    assert piece.startswith("window") and owner[look].startswith("wall"), (
+                        family, index, piece, owner[look])
+            for m in (o.material for o in textured):
                 kinds.add(m.texture.type)
                 kinds |= {"hsv"} if m.texture.hsv is not None else set()
     assert kinds >= {*PROCEDURAL_TYPES, "mix", "hsv"}, sorted(kinds)
