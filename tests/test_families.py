@@ -148,6 +148,7 @@ def test_sensor_parameters_are_saved_and_applied(tmp_path):
     ("flying: {objects: [6, 12], wobble: 1}\n", "flying.wobble: unknown key"),
     ("weather: {fog: 1.5}\n", "weather.fog: "),
     ("disparity: [40, 4]\n", "disparity: "),
+    ("indoor: {height: [1.5, 2.0]}\n", "indoor.height low 1.5 must be above indoor.camera_height"),
 ])
 def test_bad_family_yaml_is_one_line_naming_file_and_key(tmp_path, edit, needle):
     p = tmp_path / "bad.yaml"

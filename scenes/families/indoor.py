@@ -245,7 +245,8 @@ def _furniture(s: _Scene, cfg: FamilyConfig, rng: np.random.Generator) -> Counte
         kind = choose(p.furniture_kinds, rng)
         item: Furniture = KINDS[kind](rng, uniform(p.furniture_scale, rng))
         wall_share = {"table": 0.3, "chair": 0.2, "lamp": 0.5}.get(kind, 0.85)
-        m = s.spot(rng, item.half_size, item.height, bool(rng.random() < wall_share))
+        m = s.spot(rng, item.half_size, item.height, bool(rng.random() < wall_share),
+                   visible=bool(rng.random() < 0.75))  # most pieces in view
         if m is None:
             continue
         for j, (piece, mat) in enumerate(zip(item.pieces, _materials(item.pieces, rng),
