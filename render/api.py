@@ -15,6 +15,8 @@ from render.paths import check_output_folder
 from render.sample import atomic_folder, write_sample_files
 from scenes.errors import SpecError
 from scenes.families import load_family_config
+from scenes.families.focus import focus_config
+from scenes.photos import pool_fingerprint
 from scenes.spec import SceneSpec
 from scenes.stress import SUITES, default_rig, suite_cases
 
@@ -50,7 +52,7 @@ def render_sample(spec: SceneSpec, out: Path, base_dir: Path | None = None,
     Args:
         spec: the validated scene.
         out: the sample folder to create (im0.png, disp0.pfm, ... directly inside).
-        base_dir: folder that relative mesh paths are resolved from.
+        base_dir: folder that relative mesh and image texture paths are resolved from.
         spp: samples per pixel, overriding ``spec.render.spp``.
         overwrite: replace an existing ``out``.
         linear_exr: also write im0.exr / im1.exr with linear radiance.
@@ -69,11 +71,13 @@ def render_sample(spec: SceneSpec, out: Path, base_dir: Path | None = None,
     linear = tuple(images_from.denoised(v, x) for v, x in enumerate(linear))  # render.denoise
     t2 = time.perf_counter()
     truths = (renderer.truth(0), renderer.truth(1))
+    flow = renderer.flow()  # None for a perfect rig
     t3 = time.perf_counter()
-    images, linear = develop(spec, renderer.rig, linear, truths)
+    images, linear = develop(spec, renderer.rig, linear, renderer.imaged(truths))
     t4 = time.perf_counter()
     atomic_folder(out, lambda tmp: write_sample_files(
-        tmp, spec, renderer.rig, images, truths, linear if linear_exr else None),
+        tmp, spec, renderer.rig, images, truths, linear if linear_exr else None, flow,
+        base_dir),
         overwrite=overwrite)
     t5 = time.perf_counter()
     # developing (fog, exposure, sensor) counts with the images
@@ -110,19 +114,30 @@ def render_stress(suite: str, out: Path, width: int = 320, height: int = 240,
 def generate(config: Path, out: Path, n: int, seed: int = 0, spp: int | None = None,
              workers: int = 1, engine: str = "local", ray_address: str | None = None,
              backend: str = "mitsuba", size: tuple[int, int] | None = None,
-             progress: Callable[[int, int], None] | None = None) -> dict[str, int]:
+             progress: Callable[[int, int], None] | None = None,
+             focus: Path | None = None) -> dict[str, int]:
     """``mocha-synth generate``: ``n`` samples of a family config into a dataset folder.
 
     Sample ``i`` is a pure function of (config, seed, i); re-running the same command
-    resumes. ``size`` = (width, height) overrides the config's image size.
+    resumes. ``size`` = (width, height) overrides the config's image size. ``focus``, a
+    metrics file of ``evaluate``, reweights the config toward the classes with the
+    highest error (:func:`scenes.families.focus.focus_config`); ``dataset.json`` then
+    holds the focused config and, under ``focus``, the weights used.
     """
     out = check_output_folder(out, resumable=True)
     cfg = load_family_config(config)
     if size is not None:
         cfg = cfg.model_copy(update={"rig": cfg.rig.model_copy(
             update={"width": size[0], "height": size[1]})})
+    focused = None
+    if focus is not None:
+        cfg, focused = focus_config(cfg, focus)
     payload = {"config": cfg.model_dump(mode="json"), "seed": seed, "spp": spp}
     jobs = [Job(i, "family", payload, {}) for i in range(n)]
     meta = {"kind": "corpus", "seed": seed, "config": cfg.model_dump(mode="json"),
             "spp_override": spp, "backend": backend}
+    if cfg.textures is not None:  # resuming needs the same pool content
+        meta["texture_pool"] = pool_fingerprint(cfg.textures.pool)
+    if focused is not None:
+        meta["focus"] = focused
     return run_corpus(Path(out), jobs, meta, workers, engine, ray_address, backend, progress)

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from render.io import read_pfm, read_png
 from render.masks import Mask
 from scenes.errors import SpecError
@@ -29,6 +31,10 @@ CONVENTIONS = {
     "extrinsics": "X1 = R @ X0 + T", "disparity": "x1 = x0 - d, d = fx * B / Z - doffs",
     "depth": "camera z, metres, +inf for sky", "masks": {m.name: int(m) for m in Mask},
 }
+
+
+#: ``dataset.json`` keys that must match for a run to resume into an existing folder.
+IDENTITY_KEYS = ("config", "seed", "texture_pool")
 
 
 def package_versions() -> dict[str, str]:
@@ -75,6 +81,22 @@ def sample_stats(folder: Path) -> dict[str, Any]:
     }
 
 
+def mask_shares(roots: list[Path], classes: dict[str, int]) -> dict[str, float]:
+    """Class name -> the share of all left-view pixels whose ``masks0.png`` has any of the
+    class's bits (e.g. :data:`train.metrics.CLASSES`), pooled over the ``ok`` samples of
+    the dataset folders ``roots``."""
+    hits = dict.fromkeys(classes, 0)
+    total = 0
+    for root in roots:
+        ds = Dataset(root)
+        for index in sorted(ds.finished()):
+            masks = read_png(ds.sample_dir(index) / "masks0.png")
+            total += masks.size
+            for name, bits in classes.items():
+                hits[name] += int(np.count_nonzero(masks & int(bits)))
+    return {name: count / total if total else 0.0 for name, count in hits.items()}
+
+
 @dataclass
 class Dataset:
     """A dataset folder, opened for writing (created if needed) or reading."""
@@ -100,9 +122,9 @@ class Dataset:
         if path.exists():
             old = json.loads(path.read_text())
             old.pop("counts", None)
-            if old.get("config") != info.get("config") or old.get("seed") != info.get("seed"):
-                raise SpecError(f"{path}: an existing dataset with another config or seed; "
-                                "use a new --out folder")
+            if any(old.get(k) != info.get(k) for k in IDENTITY_KEYS):
+                raise SpecError(f"{path}: an existing dataset with another config, seed or "
+                                "texture pool (its listing changed); use a new --out folder")
             info["counts"] = json.loads(path.read_text()).get("counts")
         write_json_atomic(path, info)
 

@@ -14,6 +14,8 @@ material classes and the uint16 mask bitfield:
 * SPECULAR / TRANSPARENT / TEXTURELESS from the hit surface's material, THIN from its
   ``thin`` tag, PARTICLE where a ``particle``-tagged object lies in front of the
   surface (particles never change depth or disparity).
+* Layer 2 on SPECULAR and TRANSPARENT pixels: the virtual surface seen in the mirror or
+  through the glass (:mod:`render.layers`).
 * With fog: the transmittance exp(-density * s) along the pixel-centre ray, s the ray
   length inside the fog ball up to the surface (exact for a homogeneous medium), and
   LOW_VISIBILITY where it is below :data:`LOW_VISIBILITY_TRANSMITTANCE` (sky included).
@@ -25,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from render.layers import SecondLayer, SurfaceOptics, second_layer
 from render.masks import Mask
 from render.raycast import Hits, RayCaster
 from render.rig import StereoRig
@@ -53,6 +56,7 @@ class ViewTruth:
         material: uint32 :class:`MaterialClass`.
         masks: uint16 :class:`Mask` bitfield.
         transmittance: float32 fog transmittance in [0, 1], or None without fog.
+        layer2: the second layer on SPECULAR / TRANSPARENT pixels (:mod:`render.layers`).
     """
 
     depth: np.ndarray
@@ -62,6 +66,7 @@ class ViewTruth:
     material: np.ndarray
     masks: np.ndarray
     transmittance: np.ndarray | None = None
+    layer2: SecondLayer | None = None
 
 
 @dataclass(frozen=True)
@@ -70,10 +75,11 @@ class SurfaceTable:
 
     material: np.ndarray  # (S + 1,) uint32 MaterialClass
     bits: np.ndarray  # (S + 1,) uint16 mask bits implied by the surface
+    optics: SurfaceOptics  # what the second layer's path does at each surface
 
     @classmethod
     def from_spec(cls, spec: SceneSpec) -> SurfaceTable:
-        mats, bits = [MaterialClass.NONE], [0]
+        mats, bits, optical = [MaterialClass.NONE], [0], []
         for obj in spec.objects:
             cls_ = material_class(obj.material)
             b = 0
@@ -87,11 +93,14 @@ class SurfaceTable:
                 b |= Mask.THIN
             mats.append(cls_)
             bits.append(int(b))
+            optical.append(obj.material)
         for light in spec.lights:
             if light.type == "area":
                 mats.append(MaterialClass.EMITTER)
                 bits.append(int(Mask.TEXTURELESS))
-        return cls(np.asarray(mats, np.uint32), np.asarray(bits, np.uint16))
+                optical.append(None)
+        return cls(np.asarray(mats, np.uint32), np.asarray(bits, np.uint16),
+                   SurfaceOptics.from_materials(optical))
 
 
 def pixel_rays(rig: StereoRig, view: int, du: float = 0.5, dv: float = 0.5
@@ -126,16 +135,24 @@ def _edge_mask(caster: RayCaster, rig: StereoRig, view: int) -> np.ndarray:
     return hi - lo > EDGE_SPREAD_PX
 
 
+def project(rig: StereoRig, view: int, points: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(N,) camera-z depth and continuous pixel coordinates u, v of world ``points``
+    (N, 3) in camera ``view`` (u, v mean nothing where z <= 0)."""
+    c2w = rig.camera_to_world(view)
+    cam = (points - c2w[:3, 3]) @ c2w[:3, :3]  # world -> camera frame
+    with np.errstate(divide="ignore", invalid="ignore"):
+        proj = cam @ rig.K(view).T
+        return cam[:, 2], proj[:, 0] / proj[:, 2], proj[:, 1] / proj[:, 2]
+
+
 def _visibility_bits(caster: RayCaster, rig: StereoRig, view: int, points: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray]:
     """OUT_OF_VIEW and OCCLUDED (N,) bool for world points seen by ``view``."""
     other = 1 - view
     c2w = rig.camera_to_world(other)
-    cam = (points - c2w[:3, 3]) @ c2w[:3, :3]  # world -> other camera frame
-    with np.errstate(divide="ignore", invalid="ignore"):
-        proj = cam @ rig.K(other).T
-        u, v = proj[:, 0] / proj[:, 2], proj[:, 1] / proj[:, 2]
-    inside = (cam[:, 2] > 0) & (u >= 0) & (u < rig.width) & (v >= 0) & (v < rig.height)
+    z, u, v = project(rig, other, points)
+    inside = (z > 0) & (u >= 0) & (u < rig.width) & (v >= 0) & (v < rig.height)
     out_of_view = ~inside
     occluded = np.zeros(len(points), dtype=bool)
     idx = np.nonzero(inside)[0]
@@ -202,4 +219,41 @@ def view_truth(caster: RayCaster, rig: StereoRig, view: int, table: SurfaceTable
         material=table.material[instance].reshape(h, w),
         masks=masks.reshape(h, w),
         transmittance=transmittance,
+        layer2=second_layer(caster, rig, table.optics, origin, dirs, z_per_t, hits),
     )
+
+
+def view_transmittance(caster: RayCaster, rig: StereoRig, view: int, fog: FogSpec
+                       ) -> np.ndarray:
+    """(H, W) float32 fog transmittance along the pixel-centre rays of ``view`` of
+    ``rig`` (the true camera of a miscalibrated rig, for compositing its image)."""
+    origin, dirs, _ = pixel_rays(rig, view)
+    t = fog_transmittance(fog, rig.to_world[:3, 3], origin, dirs, caster.distances(origin, dirs))
+    return t.reshape(rig.height, rig.width).astype(np.float32)
+
+
+def correspondence_flow(caster: RayCaster, rig: StereoRig) -> np.ndarray:
+    """(H, W, 3) float32 ``flow0``: where each left pixel's surface point lands in the
+    right image of ``rig`` (its true cameras), as (dx, dy, valid).
+
+    The point seen through the centre of left pixel (u, v) projects to continuous right
+    coordinates (u + 0.5 + dx, v + 0.5 + dy), so for a perfect rig dx = -disparity and
+    dy = 0. dx, dy are written wherever the left ray hits a surface in front of the right
+    camera (0 elsewhere: sky, or behind it); ``valid`` is 1 where the point is also
+    inside the right image and not occluded from the right camera (the tests of
+    OUT_OF_VIEW and OCCLUDED, against the true right camera), else 0.
+    """
+    h, w = rig.height, rig.width
+    origin, dirs, _ = pixel_rays(rig, 0)
+    t = caster.distances(origin, dirs)
+    hit = np.isfinite(t)
+    points = origin + dirs[hit] * t[hit, None]
+    z, u1, v1 = project(rig, 1, points)
+    out_of_view, occluded = _visibility_bits(caster, rig, 0, points)
+    v0, u0 = np.mgrid[0:h, 0:w].reshape(2, -1)[:, hit] + 0.5
+    front = z > 0
+    flow = np.zeros((h * w, 3))
+    flow[hit, 0] = np.where(front, u1 - u0, 0.0)
+    flow[hit, 1] = np.where(front, v1 - v0, 0.0)
+    flow[hit, 2] = ~(out_of_view | occluded)
+    return flow.reshape(h, w, 3).astype(np.float32)
