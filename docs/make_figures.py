@@ -5,9 +5,11 @@
 * quickstart.png: the README example (docs/examples/two-objects.json) at 64 spp.
 * stress_*.png, family_*.png: contact sheets for docs/scenes.md (small renders).
 * miscalibration_flow.png: the flow field of a perturbed rig (docs/mis-rectification.md).
+* focus_shares.png: per-class pixel shares of a flying corpus before and after
+  ``generate --focus docs/examples/focus-metrics.json`` (docs/focus.md).
 
 ``python docs/make_figures.py NAME...`` makes only the named figures (quickstart,
-scenes, miscalibration).
+scenes, miscalibration, focus).
 """
 
 from __future__ import annotations
@@ -23,11 +25,13 @@ from matplotlib.figure import Figure
 from PIL import Image
 
 from render.api import generate, render_file, render_sample, render_stress
+from render.dataset import mask_shares
 from render.io import read_pfm, read_png
 from render.preview import contact_sheet
 from scenes.families import FAMILIES, load_family_config, sample_scene
 from scenes.spec import SceneSpec
 from scenes.stress import SUITES
+from train.metrics import CLASSES
 
 DOCS = Path(__file__).resolve().parent
 IMAGES = DOCS / "images"
@@ -105,8 +109,33 @@ def miscalibration_flow(tmp: Path) -> None:
     fig.savefig(IMAGES / "miscalibration_flow.png")
 
 
+def focus_shares(tmp: Path, n: int = 10) -> None:
+    """Per-class pixel shares of ``n`` flying pairs (96x72) before and after focusing on
+    the example metrics file, with the factor of each class."""
+    cfg = DOCS.parent / "configs" / "families" / "flying.yaml"
+    metrics = DOCS / "examples" / "focus-metrics.json"
+    generate(cfg, tmp / "base", n, seed=4, spp=4, size=(96, 72))
+    generate(cfg, tmp / "focused", n, seed=4, spp=4, size=(96, 72), focus=metrics)
+    factors = json.loads((tmp / "focused" / "dataset.json").read_text())["focus"]["factors"]
+    before, after = (mask_shares([tmp / name], CLASSES) for name in ("base", "focused"))
+    names = list(CLASSES)
+    x = np.arange(len(names))
+    fig = Figure(figsize=(7.5, 2.8), dpi=90)
+    ax = fig.subplots()
+    ax.bar(x - 0.2, [100 * before[k] for k in names], 0.4, label="flying.yaml")
+    ax.bar(x + 0.2, [100 * after[k] for k in names], 0.4, label="--focus (example metrics)")
+    ax.set_xticks(x, [f"{k}\nx{factors[k]:.2f}" for k in names], fontsize=8)
+    ax.set_ylabel("% of pixels")
+    ax.legend(fontsize=8)
+    ax.set_title(f"mask classes of {n} flying pairs, before and after focusing "
+                 "(factor per class)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(IMAGES / "focus_shares.png")
+    print({k: (round(100 * before[k], 3), round(100 * after[k], 3)) for k in names})
+
+
 if __name__ == "__main__":
-    chosen = set(sys.argv[1:]) or {"quickstart", "scenes", "miscalibration"}
+    chosen = set(sys.argv[1:]) or {"quickstart", "scenes", "miscalibration", "focus"}
     before = {png: png.stat().st_mtime_ns for png in IMAGES.glob("*.png")}
     if "quickstart" in chosen:
         quickstart()
@@ -115,6 +144,8 @@ if __name__ == "__main__":
             scene_sheets(Path(tmp))
         if "miscalibration" in chosen:
             miscalibration_flow(Path(tmp))
+        if "focus" in chosen:
+            focus_shares(Path(tmp))
     for png in IMAGES.glob("*.png"):
         if before.get(png) != png.stat().st_mtime_ns:  # only what this run wrote
             shrink(png)

@@ -15,6 +15,7 @@ from render.paths import check_output_folder
 from render.sample import atomic_folder, write_sample_files
 from scenes.errors import SpecError
 from scenes.families import load_family_config
+from scenes.families.focus import focus_config
 from scenes.spec import SceneSpec
 from scenes.stress import SUITES, default_rig, suite_cases
 
@@ -111,19 +112,28 @@ def render_stress(suite: str, out: Path, width: int = 320, height: int = 240,
 def generate(config: Path, out: Path, n: int, seed: int = 0, spp: int | None = None,
              workers: int = 1, engine: str = "local", ray_address: str | None = None,
              backend: str = "mitsuba", size: tuple[int, int] | None = None,
-             progress: Callable[[int, int], None] | None = None) -> dict[str, int]:
+             progress: Callable[[int, int], None] | None = None,
+             focus: Path | None = None) -> dict[str, int]:
     """``mocha-synth generate``: ``n`` samples of a family config into a dataset folder.
 
     Sample ``i`` is a pure function of (config, seed, i); re-running the same command
-    resumes. ``size`` = (width, height) overrides the config's image size.
+    resumes. ``size`` = (width, height) overrides the config's image size. ``focus``, a
+    metrics file of ``evaluate``, reweights the config toward the classes with the
+    highest error (:func:`scenes.families.focus.focus_config`); ``dataset.json`` then
+    holds the focused config and, under ``focus``, the weights used.
     """
     out = check_output_folder(out, resumable=True)
     cfg = load_family_config(config)
     if size is not None:
         cfg = cfg.model_copy(update={"rig": cfg.rig.model_copy(
             update={"width": size[0], "height": size[1]})})
+    focused = None
+    if focus is not None:
+        cfg, focused = focus_config(cfg, focus)
     payload = {"config": cfg.model_dump(mode="json"), "seed": seed, "spp": spp}
     jobs = [Job(i, "family", payload, {}) for i in range(n)]
     meta = {"kind": "corpus", "seed": seed, "config": cfg.model_dump(mode="json"),
             "spp_override": spp, "backend": backend}
+    if focused is not None:
+        meta["focus"] = focused
     return run_corpus(Path(out), jobs, meta, workers, engine, ray_address, backend, progress)

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from render.io import read_pfm, read_png
 from render.masks import Mask
 from scenes.errors import SpecError
@@ -73,6 +75,22 @@ def sample_stats(folder: Path) -> dict[str, Any]:
         "disparity_max": float(d.max()) if d.size else None,
         "mask_pixels": {m.name: int(((masks & m) != 0).sum()) for m in Mask},
     }
+
+
+def mask_shares(roots: list[Path], classes: dict[str, int]) -> dict[str, float]:
+    """Class name -> the share of all left-view pixels whose ``masks0.png`` has any of the
+    class's bits (e.g. :data:`train.metrics.CLASSES`), pooled over the ``ok`` samples of
+    the dataset folders ``roots``."""
+    hits = dict.fromkeys(classes, 0)
+    total = 0
+    for root in roots:
+        ds = Dataset(root)
+        for index in sorted(ds.finished()):
+            masks = read_png(ds.sample_dir(index) / "masks0.png")
+            total += masks.size
+            for name, bits in classes.items():
+                hits[name] += int(np.count_nonzero(masks & int(bits)))
+    return {name: count / total if total else 0.0 for name, count in hits.items()}
 
 
 @dataclass

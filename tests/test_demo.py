@@ -41,7 +41,8 @@ def demo(tmp_path_factory) -> Path:
     """The README's main command with ``--quick``, run through the installed console
     script from a fresh empty working directory, so its relative ``--out`` is
     resolved there (and once); the shared real folders are added with ``--real`` when
-    present (the built-in pair is always evaluated)."""
+    present (the built-in pair is always evaluated), and the optional focus round runs
+    too."""
     cwd = tmp_path_factory.mktemp("fresh")
     command = readme_main_command()
     assert command[:2] == ["mocha-synth", "demo"] and "--out" in command
@@ -50,8 +51,8 @@ def demo(tmp_path_factory) -> Path:
     extra = ["--real", f"{REAL_DATA / 'MiddEval3'}:middlebury"] if REAL_DATA.is_dir() else []
     exe = shutil.which("mocha-synth")
     assert exe is not None, "the mocha-synth console script is not installed"
-    res = subprocess.run([exe, *command[1:], "--quick", *extra], cwd=cwd, capture_output=True,
-                         text=True, timeout=1500)
+    res = subprocess.run([exe, *command[1:], "--quick", "--focus-round", *extra], cwd=cwd,
+                         capture_output=True, text=True, timeout=1500)
     assert res.returncode == 0, res.stderr[-3000:]
     assert not (cwd / out / out).exists()  # the relative path was not resolved twice
     return cwd / out
@@ -69,6 +70,28 @@ def test_demo_quick_writes_a_report_with_tables(demo):
     thin = metrics["stress: thin"]["SGBM"]["regions"]["thin"]
     assert thin["n"] > 0  # the per-class tables are filled from the masks
     assert "search [0, ndisp)" in report  # the baseline's parameters are stated
+
+
+def test_demo_focus_round_reports_per_class_errors_before_and_after(demo):
+    """The second round: focused corpora generated from the held-out metrics (their
+    dataset.json records the weights), a model trained on from the first one, and the
+    per-class table with shares and EPE before and after."""
+    report = (demo / "report.md").read_text()
+    section = report.split("## Focus round")[1]
+    rows = [ln for ln in section.splitlines() if ln.startswith("| ") and "---" not in ln]
+    assert len(rows) == 1 + 8  # header, one row per mask class
+    metrics = json.loads((demo / "metrics.json").read_text())
+    round2 = metrics["focus round"]
+    assert round2["before"] == metrics["held-out synthetic (flying)"]["MoCha-V2"]
+    assert round2["after"]["regions"]["all"]["n"] == round2["before"]["regions"]["all"]["n"]
+    assert round2["after"]["regions"]["all"]["epe"] != round2["before"]["regions"]["all"]["epe"]
+    for family in ("flying", "street", "indoor"):
+        info = json.loads((demo / "data" / f"focus_{family}" / "dataset.json").read_text())
+        assert info["focus"]["metrics"] == "metrics.json" and info["seed"] == 3
+        assert info["config"]["materials"] == {
+            k.split(".")[1]: v["after"] for k, v in info["focus"]["knobs"].items()
+            if k.startswith("materials.")}
+    assert (demo / "run_focus" / "checkpoints" / "last.pt").is_file()
 
 
 def test_demo_report_has_numbers_for_the_builtin_real_pair(demo):

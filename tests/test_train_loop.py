@@ -101,3 +101,31 @@ def test_shipped_training_config_is_valid():
     cfg = load_train_config(Path(__file__).resolve().parents[1] / "configs/train/small.yaml")
     assert cfg.mocha().backbone == "mobilenetv2_100"
     assert Path(cfg.data.train[0].path).is_absolute() and cfg.data.train[0].format == "ours"
+
+
+def test_init_starts_from_a_checkpoints_weights(corpus, tmp_path):
+    """``init``: the model starts from a checkpoint's weights (optimiser and schedule
+    fresh); a missing or ill-fitting checkpoint is one error line naming ``init``."""
+    import torch
+
+    from mocha import MoChaV2
+    from train import checkpoint
+    from train.loop import init_weights
+
+    first = tmp_path / "first"
+    assert run(str(write_config(tmp_path, corpus, steps=2)), "--out", str(first)).returncode == 0
+    ckpt = first / "checkpoints" / "last.pt"
+    cfg = load_train_config(write_config(tmp_path, corpus, steps=1, init=str(ckpt)))
+    model = MoChaV2(cfg.mocha())
+    init_weights(model, Path(cfg.init), torch.device("cpu"))
+    saved = checkpoint.load(ckpt)["model"]
+    assert all(torch.equal(v, saved[k]) for k, v in model.state_dict().items())
+    tuned, fresh = tmp_path / "tuned", tmp_path / "fresh"
+    assert run(str(write_config(tmp_path, corpus, steps=1, init=str(ckpt))), "--out",
+               str(tuned)).returncode == 0
+    assert run(str(write_config(tmp_path, corpus, steps=1)), "--out", str(fresh)).returncode == 0
+    assert digest(tuned) != digest(fresh)
+    res = run(str(write_config(tmp_path, corpus, steps=1, init="none.pt")), "--out",
+              str(tmp_path / "bad"))
+    assert res.returncode == 2 and "init: checkpoint not found" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1

@@ -86,7 +86,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
             bar_update(i, n)
 
         return generate(args.config, args.out, args.n, args.seed, args.spp, args.workers,
-                        args.engine, args.ray_address, args.backend, progress=progress)
+                        args.engine, args.ray_address, args.backend, progress=progress,
+                        focus=args.focus)
 
     counts = _with_progress(f"generate {args.config.name}", run)
     if shards is not None:
@@ -190,7 +191,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from train.demo import run_demo
     from train.evaluate import parse_real
 
-    run_demo(args.out, quick=args.quick, real=[parse_real(text) for text in args.real])
+    run_demo(args.out, quick=args.quick, real=[parse_real(text) for text in args.real],
+             focus=args.focus_round)
     return 0
 
 
@@ -263,6 +265,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--shards", type=Path, metavar="DIR", help="also pack the samples into "
                    "webdataset tar shards in DIR as they finish (resumable)")
     p.add_argument("--shard-size", type=_positive_int, help="samples per shard (default 100)")
+    p.add_argument("--focus", type=Path, metavar="METRICS.json", help="reweight the config "
+                   "toward the mask classes with the highest error in this metrics.json of "
+                   "`evaluate` (docs/focus.md)")
     p.set_defaults(func=_cmd_generate)
 
     p = sub.add_parser("preview", help="contact sheet and disparity histogram of a dataset")
@@ -329,6 +334,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also evaluate on a real benchmark folder (MiddEval3, KITTI 2012/2015, "
                    "ETH3D two-view; FORMAT guessed when omitted; repeatable)")
     p.add_argument("--quick", action="store_true", help="tiny sizes (CI): same path, minutes")
+    p.add_argument("--focus-round", action="store_true", help="a second round: generate data "
+                   "focused on the classes with the highest held-out error (generate --focus), "
+                   "train on, report per-class errors before and after")
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("stats", help="image statistics of a corpus against real references")

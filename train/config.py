@@ -15,7 +15,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 
 from mocha import MoChaConfig
 from scenes.errors import SpecError
-from scenes.spec import Strict, format_validation_error, read_structured
+from scenes.spec import OmitsNone, Strict, format_validation_error, read_structured
 from train.formats import FORMATS, STREAMED, is_url
 
 
@@ -54,7 +54,7 @@ class OptimSection(Strict):
     pct_start: float = Field(default=0.05, gt=0, lt=1)
 
 
-class TrainConfig(Strict):
+class TrainConfig(OmitsNone):
     model: dict[str, Any] = Field(default_factory=lambda: {"backbone": "mobilenetv2_100",
                                                            "train_iters": 4,
                                                            "valid_iters": 8})
@@ -66,6 +66,10 @@ class TrainConfig(Strict):
     log_every: int = Field(default=10, ge=1)
     ckpt_every: int = Field(default=50, ge=1)
     workers: int = Field(default=0, ge=0, le=64)
+    #: A checkpoint whose model weights the run starts from (fine-tuning: the optimiser,
+    #: schedule and step start fresh); relative to the config file's folder.
+    init: str | None = None
+    OMIT_NONE = ("init",)
 
     @field_validator("model")
     @classmethod
@@ -112,4 +116,6 @@ def load_train_config(path: Path | str, overrides: list[str] = ()) -> TrainConfi
     sources = [s if is_url(s.path) else
                s.model_copy(update={"path": str((path.parent / s.path).resolve())})
                for s in cfg.data.train]
-    return cfg.model_copy(update={"data": cfg.data.model_copy(update={"train": sources})})
+    init = None if cfg.init is None else str((path.parent / cfg.init).resolve())
+    return cfg.model_copy(update={"data": cfg.data.model_copy(update={"train": sources}),
+                                  "init": init})

@@ -8,6 +8,9 @@
    Motorcycle pair that scikit-image ships (always there) and every real benchmark
    folder given with ``--real DIR[:FORMAT]``.
 4. Writes ``report.md`` with the loss curve, metric tables and example disparities.
+5. Optionally (``--focus-round``), a second round: generate data focused on the classes
+   with the highest held-out error, train on, and report per-class errors before and
+   after (:mod:`train.focus_round`).
 
 Everything lands in ``OUT``; re-running resumes (corpora and training are resumable).
 """
@@ -34,6 +37,7 @@ from train.evaluate import (
     markdown_table,
     open_dataset,
 )
+from train.focus_round import focus_round
 from train.loop import train
 
 REPO = Path(__file__).resolve().parents[1]
@@ -54,19 +58,20 @@ class Plan:
     crop: tuple[int, int]
     model: dict
     stress_size: tuple[int, int]
+    focus_steps: int  # training steps of the optional focus round
 
 
 FULL = Plan(size=(160, 120), train_counts={"flying": 20, "street": 6, "indoor": 6}, val_count=6,
             spp=8, steps=150, crop=(96, 160),
             model={"backbone": "mobilenetv2_100", "train_iters": 4, "valid_iters": 8,
-                   "max_disp": 64}, stress_size=(160, 120))
+                   "max_disp": 64}, stress_size=(160, 120), focus_steps=75)
 QUICK = Plan(size=(64, 48), train_counts={"flying": 4, "street": 1, "indoor": 1}, val_count=2,
              spp=4, steps=12, crop=(32, 64),
              model={"backbone": "test_efficientnet", "train_iters": 2, "valid_iters": 2,
                     "max_disp": 32, "feature_dims": [32, 16, 16, 16],
                     "context_dims": [16, 16, 16], "hidden_dims": [16, 16, 16],
                     "volume_dims": [4, 4, 8, 8], "motion_dim": 16, "remp_dim": 8},
-             stress_size=(64, 48))
+             stress_size=(64, 48), focus_steps=6)
 
 
 def _corpora(out: Path, plan: Plan, log) -> dict[str, Path]:
@@ -125,11 +130,12 @@ def _example(method_model, method_sgbm, dataset, png: Path) -> None:
 
 
 def run_demo(out: Path, quick: bool = False, real: list[tuple[Path, str]] = (),
-             log=print) -> Path:
+             log=print, focus: bool = False) -> Path:
     """Run the demo into ``out``; returns the path of ``report.md``.
 
     ``real``: extra (folder, format) real benchmarks to evaluate on, beside the built-in
     Motorcycle pair. Relative paths are taken against the working directory, once.
+    ``focus``: also run the focus round (:mod:`train.focus_round`).
     """
     out = Path(out).absolute()
     plan = QUICK if quick else FULL
@@ -164,6 +170,12 @@ def run_demo(out: Path, quick: bool = False, real: list[tuple[Path, str]] = (),
         lines += [f"## {name}", "", f"{res['MoCha-V2']['samples']} samples; benchmark rule: "
                   f"`{b['metric']}` on `{b['region']}`.", "", markdown_table(res),
                   f"Ground truth | MoCha-V2 | SGBM: ![example]({picture})", ""]
+    if focus:
+        held_out = sets[0][0]
+        section, results["focus round"] = focus_round(
+            out, plan, paths, ckpt, results[held_out]["MoCha-V2"], REPO / "configs" / "families",
+            log)
+        lines += section
     (out / "metrics.json").write_text(json.dumps(results, indent=2) + "\n")
     report = out / "report.md"
     report.write_text("\n".join(lines))

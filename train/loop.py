@@ -52,6 +52,17 @@ def training_set(cfg: TrainConfig) -> Mixture | ShardStream:
     return Mixture(sources, [s.weight for s in cfg.data.train], length, seed=cfg.seed)
 
 
+def init_weights(model: MoChaV2, path: Path, device: torch.device) -> None:
+    """Load the model weights of checkpoint ``path`` (``init``) into ``model``."""
+    if not path.is_file():
+        raise SpecError(f"init: checkpoint not found: {path}")
+    try:
+        model.load_state_dict(checkpoint.load(path, map_location=device)["model"])
+    except (RuntimeError, KeyError) as exc:
+        raise SpecError(f"init: {path} does not fit this model config "
+                        f"({str(exc).splitlines()[0]})") from None
+
+
 def parameter_digest(model: torch.nn.Module) -> str:
     """sha256 over every parameter's bytes, in name order (identical weights, same hash).
 
@@ -104,6 +115,8 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = True,
 
     step = 0
     last = run_dir / "checkpoints" / "last.pt"
+    if cfg.init is not None and not (resume and last.exists()):
+        init_weights(model, Path(cfg.init), ctx.device)
     if resume and last.exists():
         state = checkpoint.load(last, map_location=ctx.device)
         model.load_state_dict(state["model"])
