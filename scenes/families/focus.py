@@ -143,6 +143,7 @@ def focused_values(cfg: FamilyConfig, factors: dict[str, float]) -> dict[str, di
     t = min(mix["transparent"], 1.0)
     shares = {"materials.transparent": t, "materials.specular": min(mix["specular"], 1.0 - t)}
     rest = 1.0 - sum(shares.values())
+    # the two shares' knob names are their classes' names
     scaled = {k: v * factors[k.split(".")[1]] for k, v in shares.items()}
     total = rest + sum(scaled.values())
     out = {}
@@ -152,10 +153,13 @@ def focused_values(cfg: FamilyConfig, factors: dict[str, float]) -> dict[str, di
             if key.split(".")[0] not in (*SHARED, cfg.family):
                 continue
             before = _get(data, key)
-            if kind == "odds":
+            if kind == "mix":  # both factors 1: exactly unchanged, without rounding
+                same = factors["transparent"] == factors["specular"] == 1.0
+                after = before if same or total <= 0 else scaled[key] / total
+            elif f == 1.0:
+                after = before
+            elif kind == "odds":
                 after = _odds(before, f)
-            elif kind == "mix":
-                after = scaled[key] / total if total > 0 else before
             elif kind == "untextured":
                 after = 1.0 - _odds(1.0 - before, f)
             elif kind == "count":
