@@ -154,7 +154,7 @@ def main() -> int:
         real = [("Middlebury 2014 Motorcycle (built in)", "builtin", None)]
         for text in args.real:
             folder, fmt = parse_real(text)
-            real.append((f"{REAL_NAMES.get(fmt, fmt)} ({folder})", fmt, folder))
+            real.append((f"{REAL_NAMES.get(fmt, fmt)} ({folder.name})", fmt, folder))
         for flag in ("--a", "--b"):
             corpus_parts(getattr(args, flag[2:]), flag)
         with tempfile.TemporaryDirectory() as tmp:
@@ -185,7 +185,8 @@ def run(args, real: list[tuple[str, str, Path | None]], work: Path) -> dict:
         results[name] = {m: headline(evaluate(method, folder, fmt))
                          for m, method in methods.items()}
     print_table(args, corpora, results)
-    meta = {"size": list(args.size), "n": args.n, "spp": args.spp, "steps": args.steps,
+    meta = {"real": {name: str(folder) for name, _, folder in real if folder is not None},
+            "size": list(args.size), "n": args.n, "spp": args.spp, "steps": args.steps,
             "seed": args.seed, "model": MODELS[args.model], "device": device,
             "threads": torch.get_num_threads(), "cpus": os.cpu_count(),
             "sgbm": methods["SGBM"].describe()}

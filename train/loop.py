@@ -78,6 +78,23 @@ def _to(batch: dict, device: torch.device) -> dict:
     return out
 
 
+def one_cycle(opt: torch.optim.Optimizer, cfg: TrainConfig
+              ) -> torch.optim.lr_scheduler.OneCycleLR:
+    """OneCycle (cosine, no momentum cycling) over ``cfg.optim.steps`` peaking at
+    ``cfg.optim.lr``.
+
+    PyTorch's OneCycleLR divides by ``pct_start * steps - 1``: a warm-up of exactly one
+    step (e.g. 20 steps at the default 0.05) is taken as 1.5 steps instead.
+    """
+    optim = cfg.optim
+    pct = optim.pct_start
+    if abs(pct * optim.steps - 1.0) < 1e-9:
+        pct = 1.5 / optim.steps
+    return torch.optim.lr_scheduler.OneCycleLR(
+        opt, max_lr=optim.lr, total_steps=optim.steps, pct_start=pct, cycle_momentum=False,
+        anneal_strategy="cos")
+
+
 def train(cfg: TrainConfig, run_dir: Path, resume: bool = True,
           stop_at: int | None = None) -> dict:
     """Train (or resume) into ``run_dir``; returns the final step and parameter digest.
@@ -95,9 +112,7 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = True,
     net = DistributedDataParallel(model) if ctx.world > 1 else model
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.AdamW(params, lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay)
-    sched = torch.optim.lr_scheduler.OneCycleLR(
-        opt, max_lr=cfg.optim.lr, total_steps=cfg.optim.steps, pct_start=cfg.optim.pct_start,
-        cycle_momentum=False, anneal_strategy="cos")
+    sched = one_cycle(opt, cfg)
     cuda = ctx.device.type == "cuda"
     amp_dtype = {"bf16": torch.bfloat16, "fp16": torch.float16}.get(cfg.amp) if cuda else None
     scaler = torch.amp.GradScaler("cuda", enabled=amp_dtype is torch.float16)
