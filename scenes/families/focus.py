@@ -50,8 +50,8 @@ METRIC = "epe"
 #: ``odds`` (a probability), ``mix`` (a material share), ``untextured`` (1 - textured),
 #: ``count`` (a [low, high] count), ``widen`` (disparity.high).
 KNOBS: dict[str, tuple[tuple[str, str], ...]] = {
-    "specular": (("materials.specular", "mix"), ("indoor.mirror", "odds")),
-    "transparent": (("materials.transparent", "mix"), ("indoor.glass", "odds")),
+    "specular": (("materials.specular", "mix"), ("indoor.mirrors", "count")),
+    "transparent": (("materials.transparent", "mix"), ("indoor.glass", "count")),
     "thin": (("flying.thin_fraction", "odds"), ("street.wires", "odds"),
              ("street.fence", "odds")),
     "textureless": (("materials.textured", "untextured"),
