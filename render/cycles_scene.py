@@ -126,7 +126,17 @@ def _mesh_object(bpy, scene, name: str, vertices: np.ndarray, faces: np.ndarray,
 
 
 def _object_geometry(obj: ObjectSpec, base_dir: Path | None, field: str):
-    """World-space (vertices, faces, uv or None, normals or None) of one spec object."""
+    """World-space (vertices, faces, uv or None, normals or None) of one spec object; the
+    uv already times the material's ``texture_repeat`` (the image node wraps), as
+    Mitsuba's bitmap ``to_uv`` scale does."""
+    vertices, faces, uv, normals = _geometry(obj, base_dir, field)
+    if uv is not None and obj.material.repeat_uv != (1.0, 1.0):
+        uv = uv * np.asarray(obj.material.repeat_uv)
+    return vertices, faces, uv, normals
+
+
+def _geometry(obj: ObjectSpec, base_dir: Path | None, field: str):
+    """:func:`_object_geometry` before the texture repeat."""
     m = np.asarray(obj.to_world, float)
     if obj.shape.type == "mesh":
         tri = load_mesh(obj.shape, base_dir, field=f"{field}.shape")

@@ -85,7 +85,8 @@ def bsdf_dict(m: MaterialSpec, bitmaps: dict | None = None, base_dir: Path | Non
     Thin transmissive materials (window panes) map to ``thindielectric``, which has no
     roughness or tint: light passes undeflected, reflected by Fresnel at ``ior``.
     ``bitmaps`` (texture and base colour as JSON -> ``mi.Bitmap``) shares one bitmap
-    between the objects of a scene that have the same texture.
+    between the objects of a scene that have the same texture (whatever their
+    ``texture_repeat``, which is the lookup's ``to_uv`` scale).
     """
     mi = mitsuba()
     bitmaps = {} if bitmaps is None else bitmaps
@@ -96,6 +97,8 @@ def bsdf_dict(m: MaterialSpec, bitmaps: dict | None = None, base_dir: Path | Non
     base = (_spectrum(m.base_color) if key is None else
             {"type": "bitmap", "bitmap": bitmaps[key], "raw": True, "filter_type": "bilinear",
              "wrap_mode": "repeat"})
+    if key is not None and m.repeat_uv != (1.0, 1.0):
+        base["to_uv"] = mi.ScalarTransform4f().scale([*m.repeat_uv, 1.0])
     out = {
         "type": "principled",
         "base_color": base,

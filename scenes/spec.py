@@ -111,15 +111,25 @@ def _numeric_check(ann: Any) -> Callable[[Any], str | None] | None:
         return items
     if origin in (Union, types.UnionType):
         members = [a for a in get_args(ann) if a is not type(None)]
-        checks = [c for c in map(_numeric_check, members) if c]
-        if not checks or any(_admits_text(a) for a in members):
+        pairs = [(a, c) for a in members if (c := _numeric_check(a))]
+        if not pairs or any(_admits_text(a) for a in members):
             return None
 
         def union(value: Any) -> str | None:
-            whys = [c(value) for c in checks]
-            return None if None in whys else whys[0]
+            # only the members of the value's kind (list or scalar) can take it: a list
+            # member's item check alone would pass a scalar on, and a scalar's a list
+            listed = isinstance(value, list | tuple)
+            whys = [c(value) for a, c in pairs if _is_sequence(a) == listed]
+            return None if not whys or None in whys else whys[0]
         return union
     return None
+
+
+def _is_sequence(ann: Any) -> bool:
+    """Whether annotation ``ann`` is a list or tuple (under ``Annotated``)."""
+    while get_origin(ann) is Annotated:
+        ann = get_args(ann)[0]
+    return get_origin(ann) in (list, tuple)
 
 
 def _admits_text(ann: Any) -> bool:
@@ -342,6 +352,9 @@ class TilesTexture(TextureBase):
     """Repetitive tiles or bricks: cells of ``scale`` (UV) separated by ``color2`` mortar.
 
     ``offset`` shifts every other row by that fraction of a cell (0.5 = running bond).
+    ``jitter``: each cell's colour is the base colour times its own random factor in
+    ``1 +- jitter`` (drawn from ``seed``; the cells repeat with the tile, so the pattern
+    stays periodic where ``1 / scale`` and the row count are integers).
     """
 
     type: Literal["tiles"]
@@ -350,6 +363,8 @@ class TilesTexture(TextureBase):
     mortar: float = Field(default=0.08, ge=0, lt=0.5)
     offset: Unit = 0.0
     color2: RGB = Field(default_factory=lambda: [0.15, 0.15, 0.15])
+    jitter: Unit = 0.0
+    seed: Seed = 0
 
 
 class DeadLeavesTexture(TextureBase):
@@ -482,6 +497,10 @@ Texture = Annotated[NoiseTexture | CheckerTexture | StripesTexture | WoodTexture
                     Field(discriminator="type")]
 
 
+#: One ``texture_repeat`` factor.
+Repeat = Annotated[float, Field(gt=0, le=10000)]
+
+
 class MaterialSpec(Strict):
     """Principled material parameters shared by every backend (all in [0, 1] but ior)."""
 
@@ -495,6 +514,17 @@ class MaterialSpec(Strict):
     #: films): both sides refract back, so the light passes undeflected.
     thin: bool = False
     texture: Texture | None = None
+    #: Times the texture repeats per UV unit, one number or ``[along u, along v]`` (the UV
+    #: is scaled before the lookup and the bitmap wraps): a mesh's box-projected UV spans
+    #: its largest extent, so a 40 m road with ``texture_repeat: 10`` shows one copy of
+    #: the bitmap every 4 m; a 6 x 3 m wall rectangle with ``[3, 1.5]`` one every 2 m.
+    texture_repeat: Repeat | Annotated[list[Repeat], Field(min_length=2, max_length=2)] = 1.0
+
+    @property
+    def repeat_uv(self) -> tuple[float, float]:
+        """``texture_repeat`` as (along u, along v)."""
+        r = self.texture_repeat
+        return (float(r[0]), float(r[1])) if isinstance(r, list) else (float(r), float(r))
 
 
 class ShapeSpec(Strict):

@@ -75,9 +75,10 @@ def _uv_grid(res: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _blend(base: np.ndarray, other: np.ndarray, weight: np.ndarray) -> np.ndarray:
-    """(res, res, 3): base where weight = 0, other where weight = 1."""
+    """(res, res, 3): base where weight = 0, other where weight = 1 (each colour (3,) or
+    per texel (res, res, 3))."""
     w = np.clip(weight, 0.0, 1.0)[..., None]
-    return base[None, None, :] * (1 - w) + other[None, None, :] * w
+    return base * (1 - w) + other * w
 
 
 def dead_leaves(tex: DeadLeavesTexture, base: np.ndarray) -> np.ndarray:
@@ -260,7 +261,15 @@ def _pattern(tex, base: np.ndarray) -> np.ndarray:
         fu, fv = (u / tex.scale + shift) % 1.0, rows % 1.0
         m = tex.mortar / 2
         mortar = (fu < m) | (fu > 1 - m) | (fv < m * tex.aspect) | (fv > 1 - m * tex.aspect)
-        return _blend(base, other, mortar.astype(float))
+        cells = base
+        if tex.jitter > 0:
+            ncols = max(1, round(1.0 / tex.scale))
+            nrows = max(1, round(tex.aspect / tex.scale))
+            factor = 1.0 + tex.jitter * (2.0 * np.random.default_rng(tex.seed).random(
+                (nrows, ncols)) - 1.0)
+            col = np.floor(u / tex.scale + shift).astype(int) % ncols
+            cells = cells * factor[np.floor(rows).astype(int) % nrows, col][..., None]
+        return _blend(cells, other, mortar.astype(float))
     raise TypeError(f"unknown texture {type(tex).__name__}")  # pragma: no cover
 
 

@@ -158,6 +158,13 @@ def test_numbers_from_python_keep_working_and_nested_bools_are_named():
     (lambda d: d.update(world_up=[0, 0, 0]), r"world_up: a direction must not be the zero"),
     (lambda d: d["rig"].update(width=16384, height=16384), r"rig: width \* height"),
     (lambda d: d["rig"].update(doffs=1e300), r"rig\.doffs: .*less than or equal to"),
+    (lambda d: d["objects"][0]["material"].update(texture_repeat=True),
+     r"material\.texture_repeat: must be a number, not bool"),
+    (lambda d: d["objects"][0]["material"].update(texture_repeat=[2.0, True]),
+     r"material\.texture_repeat: \[1\] must be a number, not bool"),
+    (lambda d: d["objects"][0]["material"].update(texture_repeat=[1.0, 2.0, 3.0]),
+     r"material\.texture_repeat"),
+    (lambda d: d["objects"][0]["material"].update(texture_repeat=0.0), r"material\.texture_repeat"),
 ])
 def test_bounds_of_a_renderable_scene(mutate, match):
     with pytest.raises(SpecError, match=match):

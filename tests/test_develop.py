@@ -126,3 +126,29 @@ def test_metering_off_is_the_fixed_exposure():
     s = SensorPair(left=SensorSpec(exposure_ev=-1.0, exposure_bias_ev=0.5))
     assert pair_exposure(x, s) == (2.0**-0.5, 2.0**-0.5)
     assert LUMA.sum() == pytest.approx(1.0)
+
+
+def test_families_right_camera_is_a_twin_with_a_small_gain_and_colour_mismatch():
+    """Without a drawn left/right asymmetry the right camera is the left one with its gain
+    and white balance off by at most the configured fractions (drawn, not all zero); with
+    both fractions 0 it equals the left one."""
+    from scenes.families.common import sensor
+    from scenes.families.config import SensorRanges
+
+    cfg = SensorRanges(left_right_asymmetry=0.0, camera_mismatch_gain=0.04,
+                       camera_mismatch_colour=0.02)
+    gains = []
+    for seed in range(20):
+        pair, _ = sensor(cfg, np.random.default_rng(seed))
+        left, right = pair["left"], pair["right"]
+        same = {k: v for k, v in left.items() if k != "white_balance"}
+        assert {k: v for k, v in right.items() if k not in ("gain", "white_balance")} == same
+        gains.append(right["gain"])
+        ratio = np.array(right["white_balance"]) / np.array(left["white_balance"])
+        assert np.all(np.abs(ratio - 1.0) <= 0.02 + 1e-12)
+    assert max(abs(g - 1.0) for g in gains) <= 0.04 and np.std(gains) > 0.005
+    exact = SensorRanges(left_right_asymmetry=0.0, camera_mismatch_gain=0.0,
+                         camera_mismatch_colour=0.0)
+    pair, _ = sensor(exact, np.random.default_rng(0))
+    assert pair["right"]["gain"] == 1.0
+    assert SensorSpec(**pair["right"]) == SensorSpec(**pair["left"])

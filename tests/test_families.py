@@ -17,6 +17,7 @@ from render.io import read_exr, read_png
 from render.masks import Mask, has
 from render.mitsuba_backend import MitsubaRenderer
 from scenes import weather
+from scenes.colour import srgb_to_linear
 from scenes.families import FAMILIES, load_family_config, sample_scene
 from scenes.spec import SceneSpec
 
@@ -140,8 +141,9 @@ def test_sensor_parameters_are_saved_and_applied(tmp_path):
     h, w = a1.shape[:2]
     centre = (slice(h // 3, 2 * h // 3), slice(w // 3, 2 * w // 3))
     corner = (slice(0, h // 6), slice(0, w // 6))
-    def rel(sl):
-        return b1[sl].mean() / max(a1[sl].mean(), 1e-6)
+    def rel(sl):  # in linear units: an sRGB ratio would depend on the region's brightness
+        return (srgb_to_linear(b1[sl] / 255).mean()
+                / max(srgb_to_linear(a1[sl] / 255).mean(), 1e-6))
     assert rel(corner) < rel(centre) < 1.0  # -1 EV everywhere, vignetting at the corners
     assert (tmp_path / "clean" / "disp0.pfm").read_bytes() == (
         tmp_path / "noisy" / "disp0.pfm").read_bytes()

@@ -145,3 +145,87 @@ def test_families_draw_the_full_set_and_no_two_objects_share_a_texture():
                 kinds.add(m.texture.type)
                 kinds |= {"hsv"} if m.texture.hsv is not None else set()
     assert kinds >= {*PROCEDURAL_TYPES, "mix", "hsv"}, sorted(kinds)
+
+
+def _checker_plane(scale: float, resolution: int, repeat: float) -> SceneSpec:
+    """A textured plane filling a 48x36 view (texture_repeat test)."""
+    return SceneSpec.from_dict({
+        "rig": {"width": 48, "height": 36, "fx": 40, "fy": 40, "cx": 24, "cy": 18,
+                "baseline": 0.1},
+        "objects": [{"name": "plane", "shape": {"type": "rectangle"},
+                     "to_world": [[1.5, 0, 0, 0], [0, 1.5, 0, 0], [0, 0, 1, 2.0], [0, 0, 0, 1]],
+                     "material": {"base_color": [0.8, 0.8, 0.8], "texture_repeat": repeat,
+                                  "texture": {"type": "checker", "scale": scale,
+                                              "resolution": resolution,
+                                              "color2": [0.1, 0.2, 0.3]}}}],
+        "lights": [{"type": "constant", "radiance": 1.0}], "render": {"spp": 4}})
+
+
+def test_texture_repeat_tiles_the_bitmap_in_mitsuba():
+    """A 2x2 checker repeated twice per UV unit (64 texels per copy) is the 4x4 checker at
+    128 texels: the same texel per UV, so the same image; unrepeated it is coarser."""
+    from render.mitsuba_backend import MitsubaRenderer
+
+    def render(scale, resolution, repeat):
+        return MitsubaRenderer(_checker_plane(scale, resolution, repeat)).render_view(0)
+
+    tiled, fine = render(0.5, 64, 2.0), render(0.25, 128, 1.0)
+    assert np.abs(tiled - fine).max() < 1e-3
+    assert np.abs(render(0.5, 64, 1.0) - fine).mean() > 0.05
+
+
+def test_texture_repeat_scales_the_cycles_uvs_and_shares_one_bitmap():
+    """Cycles' UVs are the mesh's box-projected ones times the repeat; Mitsuba keeps one
+    bitmap for materials that differ only in their repeat and scales its lookup."""
+    from render.cycles_scene import _object_geometry
+    from render.mitsuba_scene import bsdf_dict
+
+    box = {"type": "mesh", "vertices": [[0, 0, 0], [4, 0, 0], [4, 1, 0], [0, 1, 0]],
+           "faces": [[0, 1, 2], [0, 2, 3]]}
+
+    def obj(repeat):
+        return {"name": f"r{repeat}", "shape": box, "to_world": np.eye(4).tolist(),
+                "material": {"texture_repeat": repeat,
+                             "texture": {"type": "noise", "scale": 0.1, "resolution": 16}}}
+    spec = SceneSpec.from_dict({"rig": {"width": 8, "height": 6, "fx": 8, "fy": 8, "cx": 4,
+                                        "cy": 3, "baseline": 0.1},
+                                "objects": [obj(1.0), obj(2.5)], "render": {"spp": 1}})
+    uv1 = _object_geometry(spec.objects[0], None, "o")[2]
+    uv25 = _object_geometry(spec.objects[1], None, "o")[2]
+    assert np.allclose(uv25, 2.5 * uv1) and uv1.max() == pytest.approx(1.0)
+    bitmaps: dict = {}
+    plain, tiled = (bsdf_dict(o.material, bitmaps)["bsdf"]["base_color"] for o in spec.objects)
+    assert len(bitmaps) == 1 and plain["bitmap"] is tiled["bitmap"]
+    assert "to_uv" not in plain
+    assert np.allclose(np.array(tiled["to_uv"].matrix)[:3, :3], np.diag([2.5, 2.5, 1.0]))
+
+
+@pytest.mark.parametrize("role", ["asphalt", "concrete", "kerb", "plaster", "brick"])
+def test_tiled_role_textures_join_without_a_seam_and_repeat_by_size(role):
+    """The ground and facade roles' textures are periodic over UV (a repeat joins its
+    neighbour as smoothly as two inner texel columns or rows), and ``sized`` repeats them
+    once per ``TILE_M`` metres of the part's largest extent."""
+    import trimesh
+
+    from scenes.families.roles import TILE_M, role_material, sized
+
+    mat = role_material(role, np.random.default_rng(3))
+    img = texture_image(mat).astype(np.float64)
+    for axis in (0, 1):
+        inner = np.abs(np.diff(img, axis=axis)).mean()
+        seam = np.abs(np.take(img, 0, axis) - np.take(img, -1, axis)).mean()
+        assert seam < 3 * inner + 1e-6, (role, axis, seam, inner)
+    part = trimesh.creation.box(extents=(12.0, 3.0, 0.2))
+    assert sized(mat, role, part).texture_repeat == pytest.approx(12.0 / TILE_M[role])
+    assert sized(role_material("metal", np.random.default_rng(3)), "metal", part
+                 ).texture_repeat == 1.0
+
+
+def test_every_random_texture_draw_is_a_valid_material():
+    """The random draws stay inside the texture models' bounds (a family sample never
+    fails validation on its own texture), at both ends of the scale range."""
+    from scenes.material_library import random_texture
+
+    rng = np.random.default_rng(0)
+    for _ in range(3000):
+        MaterialSpec(texture=random_texture(rng))

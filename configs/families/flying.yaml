@@ -11,7 +11,8 @@ weather: {fog: 0.05, fog_density: [0.01, 0.05], rain: 0.05, snow: 0.05, night: 0
 sensor: {metering: auto, key: [0.12, 0.22], exposure_ev: [-0.3, 0.3], deliberate_exposure: 0.04,
          white_balance_jitter: 0.05, noise: 1.0, full_well: [8000, 30000],
          read_noise: [0.0005, 0.002], heavy_noise: 0.05, vignetting: [0.0, 0.3],
-         left_right_asymmetry: 0.3, jpeg: 0.1}
+         left_right_asymmetry: 0.3, camera_mismatch_gain: 0.08,
+         camera_mismatch_colour: 0.03, jpeg: 0.1}
 # objects: count; size: log-uniform fraction of the view width at the object's depth;
 # depth: log (log-uniform depth) or disparity (uniform disparity); outside: how far
 # (fraction of width / height) object centres may lie beyond each image edge

@@ -11,7 +11,8 @@ weather: {fog: 0.0, rain: 0.0, snow: 0.0, night: 0.1, droplets: 0.0}
 sensor: {metering: auto, key: [0.12, 0.22], exposure_ev: [-0.3, 0.3], deliberate_exposure: 0.04,
          white_balance_jitter: 0.08, noise: 1.0, full_well: [8000, 30000],
          read_noise: [0.0005, 0.002], heavy_noise: 0.05, vignetting: [0.0, 0.3],
-         left_right_asymmetry: 0.3, jpeg: 0.1}
+         left_right_asymmetry: 0.3, camera_mismatch_gain: 0.08,
+         camera_mismatch_colour: 0.03, jpeg: 0.1}
 # Room: layout weights; width (open_width for open plans, corridor_width for corridors),
 # height and camera_height in metres (widened / raised where the near depth needs); the
 # back wall at `depth` (fraction of the near-to-far span); yaw (rad, |yaw| <= 0.6) turns

@@ -12,7 +12,8 @@ weather: {fog: 0.15, fog_density: [0.01, 0.06], rain: 0.2, snow: 0.1, night: 0.1
 sensor: {metering: auto, key: [0.12, 0.22], exposure_ev: [-0.3, 0.3], deliberate_exposure: 0.04,
          white_balance_jitter: 0.05, noise: 1.0, full_well: [8000, 30000],
          read_noise: [0.0005, 0.002], heavy_noise: 0.05, vignetting: [0.0, 0.4],
-         left_right_asymmetry: 0.3, jpeg: 0.15}
+         left_right_asymmetry: 0.3, camera_mismatch_gain: 0.08,
+         camera_mismatch_colour: 0.03, jpeg: 0.15}
 # Road: lanes per direction, lane and sidewalk widths (m); parking per side (weights),
 # parked cars per parking side, angled parking at parking_angle_deg to the kerb; car
 # sizes (m; half corner-to-corner <= 3 m). Buildings: storeys, storey height and window

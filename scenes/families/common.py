@@ -61,7 +61,9 @@ def sensor(cfg: SensorRanges, rng: np.random.Generator, dark: bool = False
            ) -> tuple[dict, dict]:
     """``SceneSpec.sensor`` and its manifest tags: metered exposure at a drawn key with a
     small jitter, jittered white balance, calibrated noise (or its heavy tail), optional
-    JPEG, a left/right difference, rarely a deliberate over- or under-exposure; ``dark``
+    JPEG, a left/right difference (a right camera drawn on its own, else the left one's
+    twin with a slightly different gain and colour response), rarely a deliberate over- or
+    under-exposure; ``dark``
     (night) meters at the night key and collects 4x fewer electrons."""
     tags: dict = {}
     bias = 0.0
@@ -89,8 +91,14 @@ def sensor(cfg: SensorRanges, rng: np.random.Generator, dark: bool = False
         return s
 
     left = one()
-    right = one() if rng.random() < cfg.left_right_asymmetry else None
-    return {"left": left, "right": right}, tags
+    if rng.random() < cfg.left_right_asymmetry:
+        return {"left": left, "right": one()}, tags
+    # Two cameras of one model still differ: the right one's gain and colour response by
+    # a few per cent (sensor gain and lens transmission tolerances).
+    g, c = cfg.camera_mismatch_gain, cfg.camera_mismatch_colour
+    twin = {**left, "gain": 1.0 + float(rng.uniform(-g, g)),
+            "white_balance": [w * (1.0 + float(rng.uniform(-c, c))) for w in left["white_balance"]]}
+    return {"left": left, "right": twin}, tags
 
 
 def part_object(name: str, part: MeshPart, to_world: np.ndarray, mat: MaterialSpec) -> dict:

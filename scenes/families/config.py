@@ -138,6 +138,10 @@ class SensorRanges(Strict):
     ``noise`` is the share with shot and read noise at ``full_well`` / ``read_noise``
     (calibrated to real cameras); ``heavy_noise`` the share drawn from the
     ``heavy_full_well`` / ``heavy_read_noise`` tail instead (tagged ``heavy_noise``).
+    ``left_right_asymmetry`` is the share of pairs whose right camera draws all its
+    settings anew; the others' right camera is the left one's twin, its gain off by up to
+    ``camera_mismatch_gain`` and each white-balance channel by up to
+    ``camera_mismatch_colour`` (relative, uniform), as two units of one camera model are.
     """
 
     metering: Literal["auto", "off"] = "auto"
@@ -156,6 +160,8 @@ class SensorRanges(Strict):
     heavy_read_noise: Range = Field(default_factory=lambda: Range(low=0.002, high=0.01))
     vignetting: Range = Field(default_factory=lambda: Range(low=0.0, high=0.3))
     left_right_asymmetry: Prob = 0.3
+    camera_mismatch_gain: float = Field(default=0.08, ge=0, le=0.5)
+    camera_mismatch_colour: float = Field(default=0.03, ge=0, le=0.5)
     jpeg: Prob = 0.0
 
 

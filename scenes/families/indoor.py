@@ -44,6 +44,8 @@ from scenes.spec import MaterialSpec, RigSpec
 
 #: Tries to place one item before it is left out.
 TRIES = 12
+#: World size (m) of one copy of a textured rectangle's texture (walls, floor, ceiling).
+TILE_M = 2.0
 
 
 class _Scene:
@@ -71,7 +73,13 @@ class _Scene:
         return not any(np.all(lo < f[1]) and np.all(f[0] < hi) for f in self.footprints)
 
     def add(self, name: str, piece: Piece, placement: np.ndarray, mat: MaterialSpec) -> None:
+        """Append ``piece`` as an object; a textured rectangle (wall, floor, ceiling,
+        partition) repeats its texture once per :data:`TILE_M` metres along each side, so
+        it is neither stretched nor coarser on a long wall than on a short one."""
         to_world = self.room.to_camera @ placement @ piece.matrix
+        if piece.shape == "rectangle" and mat.texture is not None:
+            sides = 2.0 * np.linalg.norm(to_world[:3, :2], axis=0)  # UV [0, 1] spans [-1, 1]
+            mat = mat.model_copy(update={"texture_repeat": [float(x) for x in sides / TILE_M]})
         self.objects.append({"name": name, "shape": {"type": piece.shape},
                              "to_world": to_world.tolist(),
                              "material": mat.model_dump(mode="json"), "tags": list(piece.tags)})

@@ -42,7 +42,7 @@ from scenes.families.common import (
 )
 from scenes.families.config import CAR_HALF_DIAGONAL, FAR_FRACTION, FamilyConfig, StreetParams
 from scenes.families.pieces import Piece, block, rod, scaled, upright
-from scenes.families.roles import role_material
+from scenes.families.roles import role_material, sized
 from scenes.placement import half_extent_at
 from scenes.spec import MaterialSpec
 from scenes.weather import daylight
@@ -166,8 +166,8 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[dict, dict]:
         for part in built:
             if part.role not in mats:
                 mats[part.role] = role_material(part.role, rng, wet=wet, snow=snowy)
-            objects.append(part_object(f"{name}_{part.name}", part,
-                                       street_to_world @ placement, mats[part.role]))
+            objects.append(part_object(f"{name}_{part.name}", part, street_to_world @ placement,
+                                       sized(mats[part.role], part.role, part.mesh)))
 
     def add_pieces(name: str, pieces: list[Piece], placement: np.ndarray) -> None:
         mats: dict[str, MaterialSpec] = {}
