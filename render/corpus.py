@@ -12,9 +12,14 @@ segfault, the out-of-memory killer) counts as a failed attempt with the cause
 workers carry on. Ray retries a task whose worker died itself (``max_retries``).
 
 Memory: after every sample a worker releases what the renderer keeps (``release_memory``:
-Dr.Jit's kernel and allocation caches, Python garbage, glibc's free heap), and a pool or
-Ray worker is replaced after ``SAMPLES_PER_WORKER`` samples as a backstop against native
-memory that cannot be released (docs/decisions.md, "worker memory").
+Dr.Jit's kernel and allocation caches, Python garbage, glibc's free heap). Native memory
+that cannot be released (a worker's high-water mark rises in steps of 80-140 MB at its
+largest samples) is bounded by replacing pool workers: after ``SAMPLES_PER_WORKER``
+samples, or as soon as a worker's resident memory between samples exceeds the least any
+worker of the pool had after its first sample by more than ``WORKER_GROWTH_MB``. A Ray worker is
+replaced after ``SAMPLES_PER_WORKER`` tasks (``max_calls``). With ``--workers 1`` the
+driver renders in-process and is never replaced (its memory is flat without). Measured
+by ``bench/memory.py``: docs/decisions.md, "worker memory".
 """
 
 from __future__ import annotations
@@ -40,7 +45,10 @@ from scenes.errors import SpecError
 #: Attempts per sample before it is recorded as failed.
 ATTEMPTS = 2
 #: Samples a pool (or Ray) worker renders before a fresh process replaces it.
-SAMPLES_PER_WORKER = 200
+SAMPLES_PER_WORKER = 20
+#: A pool worker whose resident memory between samples exceeds the least any worker of
+#: the pool had after its first sample by more than this (MB) is replaced (None: never).
+WORKER_GROWTH_MB: float | None = 64.0
 #: Set to 1 to keep the renderer's caches between samples (bench/memory.py's "before").
 KEEP_CACHES_ENV = "MOCHA_SYNTH_KEEP_CACHES"
 #: Fault-injection hook for tests only: the worker about to render the sample whose
@@ -115,6 +123,16 @@ def release_memory() -> None:
         ctypes.CDLL(None).malloc_trim(0)
     except (OSError, AttributeError):  # not glibc
         pass
+
+
+def resident_mb(pid: int) -> float | None:
+    """Resident memory (VmRSS, MB) of process ``pid``, or None where ``/proc`` cannot
+    tell (not Linux, or the process is gone)."""
+    try:
+        pages = int(Path(f"/proc/{pid}/statm").read_text().split()[1])
+    except (OSError, IndexError, ValueError):
+        return None
+    return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
 def _error_line(exc: BaseException) -> str:
@@ -225,6 +243,23 @@ class _Worker:
         child.close()
         self.job: Job | None = None
         self.served = 0
+        self.measured = False  # whether its memory after its first rendered sample is known
+
+    def worn(self, ok: bool, firsts: list[float]) -> bool:
+        """Whether it is due for replacement, asked between two samples (``ok``: the last
+        one was rendered): it has rendered ``SAMPLES_PER_WORKER`` samples, or its resident
+        memory exceeds the least any worker of the pool had after its first rendered
+        sample (``firsts``, MB, to which it adds its own) by more than
+        ``WORKER_GROWTH_MB``. A worker whose first sample was a large one is so
+        replaced after that sample."""
+        if self.served >= SAMPLES_PER_WORKER:
+            return True
+        if WORKER_GROWTH_MB is None or (rss := resident_mb(self.proc.pid)) is None:
+            return False
+        if ok and not self.measured:
+            self.measured = True
+            firsts.append(rss)
+        return bool(firsts) and rss - min(firsts) > WORKER_GROWTH_MB
 
     def send(self, job: Job) -> None:
         self.job, self.served = job, self.served + 1
@@ -265,12 +300,13 @@ class _Worker:
 def run_pool(root: Path, jobs: list[Job], driver: _Driver, workers: int,
              backend: str) -> None:
     """Spawned worker processes, each fed one job at a time. A worker that dies is
-    replaced (its job counts as a failed attempt with the cause), and so is one that
-    has rendered ``SAMPLES_PER_WORKER`` samples."""
+    replaced (its job counts as a failed attempt with the cause), and so is a worn one
+    (``_Worker.worn``: a bounded sample count or memory growth)."""
     ctx = get_context("spawn")
     queue = list(jobs)
     idle = [_Worker(ctx, str(root), backend) for _ in range(min(workers, len(queue)))]
     busy: dict[Any, _Worker] = {}  # connection or process sentinel -> worker
+    firsts: list[float] = []  # resident MB of each worker after its first rendered sample
     try:
         while queue or busy:
             while queue and idle:
@@ -283,7 +319,7 @@ def run_pool(root: Path, jobs: list[Job], driver: _Driver, workers: int,
                 if out is None:
                     out, replace = (None, w.death()), True
                 else:
-                    replace = w.served >= SAMPLES_PER_WORKER
+                    replace = w.worn(out[1] is None, firsts)
                 if replace:
                     w.stop()
                     w = _Worker(ctx, str(root), backend) if len(queue) > len(idle) else None

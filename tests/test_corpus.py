@@ -12,6 +12,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from resource import RUSAGE_SELF, getrusage
 
 import numpy as np
 import pytest
@@ -153,22 +154,75 @@ def test_a_killed_pool_worker_is_recorded_and_a_rerun_renders_it(config, referen
                                              cause="worker died: signal SIGKILL")
 
 
-def test_pool_workers_are_replaced_after_a_bounded_number_of_samples(tmp_path, monkeypatch):
-    jobs = [Job(i, "spec", {"scene": wall_scene(spp=1)}, {}) for i in range(3)]
+def recycled_pool_run(tmp_path: Path, monkeypatch, n: int) -> dict[int, list[int]]:
+    """``n`` tiny jobs in process and on a 2-worker pool (with the caller's recycling
+    settings): asserts the same sample files; returns the jobs each pool worker pid got,
+    and asserts every replaced worker was stopped."""
+    jobs = [Job(i, "spec", {"scene": wall_scene(spp=1)}, {}) for i in range(n)]
     meta = {"kind": "test", "seed": 0, "config": {}}
-    assert run_corpus(tmp_path / "one", jobs, meta)["done"] == 3
-    started = []
+    assert run_corpus(tmp_path / "one", jobs, meta)["done"] == n
+    served: dict[int, list[int]] = {}
+    procs = []
 
     class Counted(corpus._Worker):
         def __init__(self, *a):
             super().__init__(*a)
-            started.append(self.proc.pid)
+            served[self.proc.pid] = []
+            procs.append(self.proc)
 
-    monkeypatch.setattr(corpus, "SAMPLES_PER_WORKER", 1)
+        def send(self, job):
+            served[self.proc.pid].append(job.index)
+            super().send(job)
+
     monkeypatch.setattr(corpus, "_Worker", Counted)
-    assert run_corpus(tmp_path / "two", jobs, meta, workers=2)["done"] == 3
-    assert len(started) == 3  # two at the start, one replacing the first to finish
+    assert run_corpus(tmp_path / "two", jobs, meta, workers=2)["done"] == n
+    assert sorted(i for got in served.values() for i in got) == list(range(n))
+    assert not any(p.is_alive() for p in procs)
     assert sample_files(tmp_path / "one") == sample_files(tmp_path / "two")
+    return served
+
+
+def test_pool_workers_are_replaced_after_a_bounded_number_of_samples(tmp_path, monkeypatch):
+    monkeypatch.setattr(corpus, "SAMPLES_PER_WORKER", 2)
+    monkeypatch.setattr(corpus, "WORKER_GROWTH_MB", None)
+    served = recycled_pool_run(tmp_path, monkeypatch, 5)
+    assert max(map(len, served.values())) == 2
+    assert len(served) == 3  # two at the start, one replacing the first to finish two
+
+
+def test_pool_workers_are_replaced_when_their_memory_grows(tmp_path, monkeypatch):
+    """A worker whose resident memory (faked: 100 MB more at every look) exceeds the
+    pool's least after a first sample by more than WORKER_GROWTH_MB is replaced after
+    its second sample."""
+    assert 10 < corpus.resident_mb(os.getpid()) <= getrusage(RUSAGE_SELF).ru_maxrss / 1024 + 1
+    assert corpus.resident_mb(2**22 + 1) is None  # above Linux's largest pid
+    looks: dict[int, int] = {}
+
+    def growing(pid: int) -> float:
+        looks[pid] = looks.get(pid, 0) + 1
+        return 100.0 * looks[pid]
+
+    monkeypatch.setattr(corpus, "resident_mb", growing)
+    monkeypatch.setattr(corpus, "WORKER_GROWTH_MB", 64.0)
+    served = recycled_pool_run(tmp_path, monkeypatch, 5)
+    assert max(map(len, served.values())) == 2 and len(served) == 3
+
+
+def test_a_pool_worker_that_starts_large_is_replaced_after_one_sample(tmp_path, monkeypatch):
+    """Fake memory: the first worker to report a sample stays at 100 MB, every other one
+    is at 300 MB from its first sample on. The pool's least after a first sample is then
+    100 MB when any other reports, so each of them is replaced after its one sample."""
+    small: list[int] = []
+
+    def by_worker(pid: int) -> float:
+        small[:] = small or [pid]
+        return 100.0 if pid == small[0] else 300.0
+
+    monkeypatch.setattr(corpus, "resident_mb", by_worker)
+    monkeypatch.setattr(corpus, "WORKER_GROWTH_MB", 64.0)
+    served = recycled_pool_run(tmp_path, monkeypatch, 6)
+    others = [len(got) for pid, got in served.items() if pid != small[0]]
+    assert others and all(k == 1 for k in others), served
 
 
 @pytest.mark.ray
