@@ -17,7 +17,8 @@ def _colour(rng: np.random.Generator, lo: float = 0.1, hi: float = 0.9) -> list[
     return [float(x) for x in rng.uniform(lo, hi, 3)]
 
 
-def _seed(rng: np.random.Generator) -> int:
+def draw_seed(rng: np.random.Generator) -> int:
+    """A texture seed drawn from ``rng`` (a non-negative 31-bit integer)."""
     return int(rng.integers(0, 2**31 - 1))
 
 
@@ -30,7 +31,7 @@ def random_hsv(rng: np.random.Generator) -> dict:
     with a smooth variation of up to 60, saturation x0.5-1.6, value x0.8-1.2."""
     return {"hue": float(rng.uniform(-40, 40)), "hue_variation": float(rng.uniform(0, 60)),
             "saturation": float(rng.uniform(0.5, 1.6)), "value": float(rng.uniform(0.8, 1.2)),
-            "scale": float(rng.uniform(0.1, 0.5)), "seed": _seed(rng)}
+            "scale": float(rng.uniform(0.1, 0.5)), "seed": draw_seed(rng)}
 
 
 def _procedural(kind: str, rng: np.random.Generator) -> dict:
@@ -38,34 +39,36 @@ def _procedural(kind: str, rng: np.random.Generator) -> dict:
     kind's parameters are drawn."""
     scale = float(rng.uniform(0.02, 0.15))
     draws = {
-        "noise": lambda: {"scale": scale, "seed": _seed(rng), "octaves": int(rng.integers(2, 6)),
+        "noise": lambda: {"scale": scale, "seed": draw_seed(rng),
+                          "octaves": int(rng.integers(2, 6)),
                           "amplitude": float(rng.uniform(0.4, 0.9))},
         "checker": lambda: {"scale": scale, "color2": _colour(rng, 0.0, 1.0)},
         "stripes": lambda: {"scale": scale, "angle": float(rng.uniform(0, 180)),
                             "color2": _colour(rng, 0.0, 1.0)},
-        "wood": lambda: {"scale": scale / 2, "seed": _seed(rng)},
-        "marble": lambda: {"scale": scale, "seed": _seed(rng)},
+        "wood": lambda: {"scale": scale / 2, "seed": draw_seed(rng)},
+        "marble": lambda: {"scale": scale, "seed": draw_seed(rng)},
         "tiles": lambda: {"scale": scale, "aspect": float(rng.choice([1.0, 2.0])),
                           "offset": float(rng.choice([0.0, 0.5])),
                           "color2": _colour(rng, 0.0, 1.0)},
-        "dead_leaves": lambda: {"seed": _seed(rng), "max_radius": float(rng.uniform(0.05, 0.25)),
+        "dead_leaves": lambda: {"seed": draw_seed(rng),
+                                "max_radius": float(rng.uniform(0.05, 0.25)),
                                 "jitter": float(rng.uniform(0.4, 0.9))},
-        "color_noise": lambda: {"scale": scale * 2, "seed": _seed(rng),
+        "color_noise": lambda: {"scale": scale * 2, "seed": draw_seed(rng),
                                 "octaves": int(rng.integers(3, 7)),
                                 "amplitude": float(rng.uniform(0.4, 0.9))},
-        "voronoi": lambda: {"scale": scale, "seed": _seed(rng),
+        "voronoi": lambda: {"scale": scale, "seed": draw_seed(rng),
                             "jitter": float(rng.uniform(0.3, 0.9)),
                             "edge": float(rng.uniform(0.0, 0.01)),
                             "color2": _colour(rng, 0.0, 1.0)},
         "warped": lambda: {"pattern": str(rng.choice(["stripes", "grid"])), "scale": scale,
                            "angle": float(rng.uniform(0, 180)),
-                           "warp": float(rng.uniform(0.01, 0.1)), "seed": _seed(rng),
+                           "warp": float(rng.uniform(0.01, 0.1)), "seed": draw_seed(rng),
                            "color2": _colour(rng, 0.0, 1.0)},
         "text": lambda: {"size": scale / 3, "line_spacing": float(rng.uniform(1.2, 2.0)),
-                         "columns": int(rng.integers(1, 4)), "seed": _seed(rng),
+                         "columns": int(rng.integers(1, 4)), "seed": draw_seed(rng),
                          "color2": _colour(rng, 0.0, 0.4)},
         "halftone": lambda: {"scale": scale / 3, "angle": float(rng.uniform(0, 90)),
-                             "tone_scale": float(rng.uniform(0.1, 0.5)), "seed": _seed(rng),
+                             "tone_scale": float(rng.uniform(0.1, 0.5)), "seed": draw_seed(rng),
                              "color2": _colour(rng, 0.0, 0.5)},
     }
     return {"type": kind, **draws[kind]()}
@@ -84,7 +87,7 @@ def random_texture(rng: np.random.Generator, kind: str | None = None) -> dict:
         a, b = (_procedural(str(k), rng) for k in rng.choice(list(PROCEDURAL_TYPES), 2))
         tex = {"type": "mix", "a": a, "b": b, "color2": _colour(rng),
                "scale": float(rng.uniform(0.1, 0.5)), "threshold": float(rng.uniform(0.3, 0.7)),
-               "softness": float(rng.uniform(0.0, 0.1)), "seed": _seed(rng)}
+               "softness": float(rng.uniform(0.0, 0.1)), "seed": draw_seed(rng)}
     else:
         tex = _procedural(str(rng.choice(list(PROCEDURAL_TYPES))), rng)
     if rng.random() < HSV_SHARE:
@@ -136,7 +139,7 @@ def asphalt(rng, wet=False, textured=True):
     """Road surface; ``wet`` lowers roughness and darkens it (still textured)."""
     grey = float(rng.uniform(0.08, 0.16)) * (0.6 if wet else 1.0)
     return MaterialSpec(base_color=[grey] * 3, roughness=0.12 if wet else 0.85, specular=0.5,
-                        texture={"type": "noise", "scale": 0.02, "seed": _seed(rng),
+                        texture={"type": "noise", "scale": 0.02, "seed": draw_seed(rng),
                                  "octaves": 5, "amplitude": 0.7})
 
 
@@ -154,5 +157,5 @@ def snow(rng=None, textured=True):
     """Snow cover; with ``rng`` its noise has a seed of its own (else seed 7)."""
     return MaterialSpec(base_color=[0.9, 0.92, 0.95], roughness=0.7,
                         texture={"type": "noise", "scale": 0.03, "amplitude": 0.15,
-                                 "seed": 7 if rng is None else _seed(rng)})
+                                 "seed": 7 if rng is None else draw_seed(rng)})
 

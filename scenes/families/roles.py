@@ -20,18 +20,14 @@ from scenes.spec import MaterialSpec
 TILE_M = {"asphalt": 4.0, "concrete": 2.0, "kerb": 2.0, "plaster": 6.0, "brick": 2.0}
 
 
-def _seed(rng: np.random.Generator) -> int:
-    return int(rng.integers(0, 2**31 - 1))
-
-
 def _weathered(rng: np.random.Generator, grain: dict, stain: list[float], patch: float,
                cover: float, resolution: int = 512) -> dict:
     """A mix texture: ``grain`` (a noise dict over the base colour) with patches of the
     same grain over the ``stain`` colour, the patch mask of period ``patch`` (tile
     units), covering about ``cover`` of the tile."""
-    return {"type": "mix", "resolution": resolution, "a": {**grain, "seed": _seed(rng)},
-            "b": {**grain, "seed": _seed(rng)}, "color2": stain, "scale": patch,
-            "threshold": float(1.0 - cover), "softness": 0.04, "seed": _seed(rng)}
+    return {"type": "mix", "resolution": resolution, "a": {**grain, "seed": lib.draw_seed(rng)},
+            "b": {**grain, "seed": lib.draw_seed(rng)}, "color2": stain, "scale": patch,
+            "threshold": float(1.0 - cover), "softness": 0.04, "seed": lib.draw_seed(rng)}
 
 
 def _asphalt(rng: np.random.Generator, wet: bool) -> MaterialSpec:
@@ -73,9 +69,9 @@ def _brick(rng: np.random.Generator) -> MaterialSpec:
     bricks = {"type": "tiles", "scale": 1 / 9, "aspect": 24 / 9, "mortar": 0.1, "offset": 0.5,
               "color2": mortar, "jitter": 0.25}
     dark = [red * float(rng.uniform(0.5, 0.8)), 0.2, 0.15]
-    tex = {"type": "mix", "resolution": 512, "a": {**bricks, "seed": _seed(rng)},
-           "b": {**bricks, "seed": _seed(rng)}, "color2": dark, "scale": 0.3,
-           "threshold": float(rng.uniform(0.6, 0.85)), "softness": 0.05, "seed": _seed(rng)}
+    tex = {"type": "mix", "resolution": 512, "a": {**bricks, "seed": lib.draw_seed(rng)},
+           "b": {**bricks, "seed": lib.draw_seed(rng)}, "color2": dark, "scale": 0.3,
+           "threshold": float(rng.uniform(0.6, 0.85)), "softness": 0.05, "seed": lib.draw_seed(rng)}
     return MaterialSpec(base_color=[red, 0.25, 0.18], roughness=0.8, texture=tex)
 
 
