@@ -39,7 +39,7 @@ import torch
 import yaml
 
 from render.api import generate
-from render.dataset import Dataset
+from render.corpus.dataset import Dataset
 from scenes.errors import SpecError
 from scenes.families import load_family_config
 from train.config import load_train_config

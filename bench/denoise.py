@@ -4,10 +4,10 @@ For each family scene (``--scenes family:index``, sampled through
 :func:`scenes.families.sample_scene` with dataset seed ``--seed``, at the config's own image
 size unless ``--size``), renders a ``--ref-spp`` reference of both views (linear radiance,
 ``render.denoise: off``) and then, for each ``--spp``, one full pair through
-:func:`render.api.render_sample` (images, exact ground truth, writing; ``linear_exr``)
+:func:`render.pipeline.render_sample` (images, exact ground truth, writing; ``linear_exr``)
 with ``render.denoise`` ``off`` and ``oidn``. Every image is measured as the camera would
 expose it: both views times the pair's exposure metered on the *reference* left view
-(:func:`render.exposure.pair_exposure`, the scene's own sensor settings), clipped, sRGB
+(:func:`render.imaging.exposure.pair_exposure`, the scene's own sensor settings), clipped, sRGB
 encoded and rounded to 8 bits (no sensor noise). Per row:
 
 * ``s/pair``: the pair's seconds (build + images incl. AOVs and OIDN + truth + write);
@@ -47,11 +47,11 @@ import time
 
 import numpy as np
 
-from render.api import render_sample
-from render.exposure import pair_exposure
+from render.imaging.exposure import pair_exposure
 from render.io import read_exr, read_pfm, read_png
 from render.masks import Mask
-from render.mitsuba_backend import MitsubaRenderer
+from render.mitsuba.renderer import MitsubaRenderer
+from render.pipeline import render_sample
 from scenes.colour import linear_to_srgb
 from scenes.families import load_family_config, sample_scene
 from scenes.spec import SceneSpec

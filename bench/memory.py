@@ -4,11 +4,11 @@ Generates ``-n`` small samples (default 100 flying samples at 64x48, spp 2, seed
 through the real ``generate`` path, each case in a fresh Python process: with 1 and 2
 workers, "before" with ``MOCHA_SYNTH_KEEP_CACHES=1`` (workers keep Dr.Jit's kernel and
 allocation caches and glibc's free heap, as they did before
-``render.corpus.release_memory``) and "after", the default. With 2 workers and
+``render.corpus.engines.release_memory``) and "after", the default. With 2 workers and
 released caches it runs once per pool recycling policy (``--recycle``): ``none`` (a
 worker lives for the whole run), ``N`` (replaced after N samples), ``N,M`` (after N
 samples or when its resident memory has grown by more than M MB since its first
-sample), ``default`` (``render.corpus``'s ``SAMPLES_PER_WORKER`` and
+sample), ``default`` (``render.corpus.engines``'s ``SAMPLES_PER_WORKER`` and
 ``WORKER_GROWTH_MB``).
 
 After every finished sample it reads, from /proc, the memory of each process that
@@ -50,7 +50,7 @@ import time
 
 import numpy as np
 
-from render.corpus import KEEP_CACHES_ENV, SAMPLES_PER_WORKER, WORKER_GROWTH_MB
+from render.corpus.engines import KEEP_CACHES_ENV, SAMPLES_PER_WORKER, WORKER_GROWTH_MB
 
 REPO = Path(__file__).resolve().parents[1]
 TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
@@ -141,13 +141,12 @@ def slope(points: list[tuple[float, float]]) -> float | None:
 
 def first_job(config: Path, size, spp: int):
     """Sample 0 of ``config`` at ``size`` as ``generate`` would send it to a worker."""
-    from render.corpus import Job
+    from render.corpus.engines import Job
     from scenes.families import load_family_config
 
     cfg = load_family_config(config)
     rig = cfg.rig.model_copy(update={"width": size[0], "height": size[1]})
-    payload = {"config": cfg.model_copy(update={"rig": rig}).model_dump(mode="json"),
-               "seed": 0, "spp": spp}
+    payload = {"config": cfg.model_copy(update={"rig": rig}), "seed": 0, "spp": spp}
     return Job(0, "family", payload, {})
 
 
@@ -156,7 +155,7 @@ def start_cost(config: Path, size, spp: int) -> dict:
     less the second is what a worker's start costs."""
     from multiprocessing import connection, get_context
 
-    from render.corpus import _Worker
+    from render.corpus.engines import _Worker
 
     job, out = first_job(config, size, spp), {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -185,13 +184,13 @@ def cpu_s() -> float:
 
 def run_case(config: Path, n: int, workers: int, policy: str, size, spp: int) -> dict:
     """One case in this process (the caller sets KEEP_CACHES_ENV)."""
-    from render import corpus
     from render.api import generate
-    from render.dataset import Dataset
+    from render.corpus import engines
+    from render.corpus.dataset import Dataset
 
     count, growth = parse_policy(policy)
-    corpus.SAMPLES_PER_WORKER = count if count is not None else n + 1
-    corpus.WORKER_GROWTH_MB = growth
+    engines.SAMPLES_PER_WORKER = count if count is not None else n + 1
+    engines.WORKER_GROWTH_MB = growth
     series: list[dict] = []
 
     def measure(done: int, total: int) -> None:

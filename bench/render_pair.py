@@ -1,10 +1,14 @@
-"""Benchmark: seconds per stereo pair at 960x540 (images + exact ground truth + writing).
+"""Benchmark: seconds per stereo pair at 960x540 (scene build, images, exact ground truth,
+writing), and the ground truth's share.
 
 For each variant (llvm_ad_rgb, scalar_rgb) and spp (16, 64) a fresh process renders
-the README example scene scaled to 960x540 ``--repeats`` times into a temporary folder
-and reports the median. Prints a table and writes JSON (``--out``).
+the README example scene scaled to 960x540 (or, with ``--family``, sample 0 of that
+family at that size, seed 0) ``--repeats`` times into a temporary folder through
+:func:`render.pipeline.render_sample` and reports the median. Prints a table and writes
+JSON (``--out``).
 
     python bench/render_pair.py --out bench/results/render_pair.json
+    python bench/render_pair.py --family flying --spp 32 --variants llvm_ad_rgb --repeats 1
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ EXAMPLE = REPO / "docs" / "examples" / "two-objects.json"
 CHILD = r"""
 import json, sys, tempfile, time
 from pathlib import Path
-from render.api import render_sample
+from render.pipeline import render_sample
 from scenes.spec import SceneSpec
 data = json.loads(Path(sys.argv[1]).read_text())
 w, h, spp, repeats = int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), int(sys.argv[5])
@@ -42,11 +46,12 @@ print(json.dumps(runs[warm:]))
 """
 
 
-def run_case(variant: str, width: int, height: int, spp: int, repeats: int) -> dict:
+def run_case(scene: Path, variant: str, width: int, height: int, spp: int,
+             repeats: int) -> dict:
     env = {**os.environ, "MOCHA_SYNTH_VARIANT": variant, "PYTHONPATH": str(REPO)}
     t0 = time.perf_counter()
     kind = "scalar" if variant.startswith("scalar") else "jit"
-    res = subprocess.run([sys.executable, "-c", CHILD, str(EXAMPLE), str(width), str(height),
+    res = subprocess.run([sys.executable, "-c", CHILD, str(scene), str(width), str(height),
                           str(spp), str(repeats), kind], capture_output=True, text=True,
                          env=env, cwd=REPO, check=False)
     if res.returncode != 0:
@@ -71,31 +76,36 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--scalar-repeats", type=int, default=1,
                     help="repeats for scalar_rgb (its Python-loop ground truth is slow)")
+    ap.add_argument("--family", help="render sample 0 of configs/families/FAMILY.yaml "
+                    "instead of the README example scene")
     ap.add_argument("--out", type=Path, default=REPO / "bench" / "results" / "render_pair.json")
     args = ap.parse_args()
+    scene = (EXAMPLE if args.family is None else
+             REPO / "configs" / "families" / f"{args.family}.yaml")
 
     rows = []
     for variant in args.variants:
         for spp in args.spp:
             reps = args.scalar_repeats if variant.startswith("scalar") else args.repeats
-            rows.append(run_case(variant, args.width, args.height, spp, reps))
+            rows.append(run_case(scene, variant, args.width, args.height, spp, reps))
             r = rows[-1]
             print(f"  done {variant} spp={spp}: {r['seconds_per_pair']:.2f} s/pair", flush=True)
 
     base = {r["spp"]: r for r in rows if r["variant"] == args.variants[0]}
-    header = (f"{'variant':<12} {'spp':>4} {'s/pair':>8} {'images s':>9} {'truth s':>8} "
-              f"{'truth %':>8} {'Msamples/s':>11} {'vs ' + args.variants[0]:>16}")
+    header = (f"{'variant':<12} {'spp':>4} {'s/pair':>8} {'build s':>8} {'images s':>9} "
+              f"{'truth s':>8} {'truth %':>8} {'Msamples/s':>11} {'vs ' + args.variants[0]:>16}")
     print(header)
     print("-" * len(header))
     for r in rows:
         ratio = r["seconds_per_pair"] / base[r["spp"]]["seconds_per_pair"]
         r["time_ratio_vs_" + args.variants[0]] = ratio
         print(f"{r['variant']:<12} {r['spp']:>4} {r['seconds_per_pair']:>8.2f} "
-              f"{r['images_s']:>9.2f} {r['truth_s']:>8.2f} {100 * r['truth_share']:>7.1f}% "
+              f"{r['build_s']:>8.2f} {r['images_s']:>9.2f} {r['truth_s']:>8.2f} "
+              f"{100 * r['truth_share']:>7.1f}% "
               f"{r['samples_per_s'] / 1e6:>11.2f} {ratio:>15.2f}x")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     meta = {"machine": os.uname().machine, "cpus": os.cpu_count(),
-            "scene": str(EXAMPLE.relative_to(REPO))}
+            "scene": str(scene.relative_to(REPO)), "width": args.width, "height": args.height}
     args.out.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
     print(f"wrote {args.out}")
 

@@ -27,8 +27,8 @@ import tempfile
 import time
 
 from render.api import generate
-from render.dataset import Dataset
-from render.export import export_dataset
+from render.corpus.dataset import Dataset
+from render.corpus.export import export_dataset
 from train.datasets import OurCorpus, ShardStream
 from train.datasets.ours import DECODED_FILES
 

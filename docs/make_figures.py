@@ -27,10 +27,10 @@ from matplotlib.figure import Figure
 from PIL import Image, ImageDraw
 
 from render.api import generate, render_file, render_sample, render_stress
-from render.dataset import mask_shares
+from render.corpus.dataset import mask_shares
+from render.corpus.preview import contact_sheet
 from render.io import read_pfm, read_png
-from render.layers import read_second_layer
-from render.preview import contact_sheet
+from render.truth.layers import read_second_layer
 from scenes.families import FAMILIES, load_family_config, sample_scene
 from scenes.spec import SceneSpec
 from scenes.stress import SUITES, default_rig, reflective

@@ -7,7 +7,7 @@ import os
 import subprocess
 import sys
 
-from render.mitsuba_env import MIN_LLVM_MAJOR, choose_variant, find_libllvm
+from render.mitsuba.env import MIN_LLVM_MAJOR, choose_variant, find_libllvm
 
 
 def _version(dist: str) -> str:

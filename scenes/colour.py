@@ -1,5 +1,5 @@
 """The sRGB transfer function (IEC 61966-2-1), for photographs read as textures and for
-the sensor's 8-bit output (``render.io`` and ``render.sensor`` use these)."""
+the sensor's 8-bit output (``render.io`` and ``render.imaging.sensor`` use these)."""
 
 from __future__ import annotations
 

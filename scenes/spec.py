@@ -668,7 +668,7 @@ class FogSpec(Strict):
       fogged with Koschmieder's law I = J t + A (1 - t), t the exact transmittance of the
       ground truth, A the airlight (``airlight``, linear RGB, or when null measured from
       the clear left render: ``albedo`` times the mean sky radiance, or the mean image
-      radiance where no sky is seen; see render/fog.py). Smooth and exact, no Monte
+      radiance where no sky is seen; see render/imaging/fog.py). Smooth and exact, no Monte
       Carlo noise from the medium.
     * ``volumetric``: the homogeneous participating medium path-traced (volpath), light
       from the sky entering through the ball's surface; noisier at the same spp.
@@ -682,7 +682,7 @@ class FogSpec(Strict):
 
 
 class SensorSpec(Strict):
-    """Camera sensor model of one view, applied to linear radiance (see render/sensor.py).
+    """Camera sensor model of one view, applied to linear radiance (see render/imaging/sensor.py).
 
     ``exposure_ev`` scales by 2**ev; ``white_balance`` multiplies R, G, B; ``full_well``
     is the photo-electron count at value 1.0 (shot noise; 0 = noiseless); ``read_noise``
@@ -690,7 +690,7 @@ class SensorSpec(Strict):
     ``vignetting`` in [0, 1] blends towards cos^4 falloff; ``jpeg_quality`` (1-95)
     applies JPEG compression artefacts when set.
 
-    ``metering`` ``auto`` meters the pair (render/exposure.py): the left view's linear
+    ``metering`` ``auto`` meters the pair (render/imaging/exposure.py): the left view's linear
     luminance is scaled so its geometric mean lands on ``metering_key`` times
     2**``exposure_ev``, but never so far that more than ``metering_clip`` of its pixels
     clip; ``exposure_bias_ev`` is applied after that cap (deliberate over- or
@@ -728,7 +728,7 @@ class RenderSpec(Strict):
     max_depth: int = Field(default=8, ge=1, le=64)
     seed: Seed = 0
     #: Denoiser of each view's linear radiance before the sensor model: ``off``, or
-    #: ``oidn`` (Intel Open Image Denoise guided by albedo and normal; render.denoise).
+    #: ``oidn`` (Intel Open Image Denoise guided by albedo and normal; render.imaging.denoise).
     denoise: Literal["off", "oidn"] = "off"
 
 

@@ -17,6 +17,7 @@ from scenes import material_library as lib
 from scenes import weather
 from scenes.placement import facing_camera, pose
 from scenes.spec import RigSpec
+from scenes.suite_names import SUITE_NAMES
 from scenes.surround import surround
 
 CAMERA_HEIGHT = 1.5
@@ -274,11 +275,10 @@ def night(rig: RigSpec, seed: int) -> list[StressCase]:
     return cases
 
 
-SUITES: dict[str, Callable[[RigSpec, int], list[StressCase]]] = {
-    "reflective": reflective, "transparent": transparent, "thin": thin,
-    "textureless": textureless, "repetitive": repetitive, "fog": fog_sweep, "rain": rain,
-    "snow": snow, "night": night, "noise": noise_sweep, "exposure": exposure_sweep,
-}
+#: Each suite of :data:`scenes.suite_names.SUITE_NAMES` (in that order) and its builder.
+SUITES: dict[str, Callable[[RigSpec, int], list[StressCase]]] = dict(zip(
+    SUITE_NAMES, (reflective, transparent, thin, textureless, repetitive, fog_sweep, rain,
+                  snow, night, noise_sweep, exposure_sweep), strict=True))
 
 
 def suite_cases(name: str, rig: RigSpec, seed: int = 0) -> list[tuple[str, StressCase]]:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from render.mitsuba_backend import MitsubaRenderer
+from render.pipeline import ground_truth
 from scenes.spec import SceneSpec
 
 REPO = Path(__file__).resolve().parents[1]
@@ -54,8 +54,8 @@ def rotation_xyz(ax: float, ay: float, az: float) -> np.ndarray:
 
 @pytest.fixture(scope="session")
 def truth_of():
-    """Callable: scene dict -> (renderer, left truth, right truth)."""
+    """Callable: scene dict -> (its GroundTruth, left truth, right truth)."""
     def run(data: dict):
-        r = MitsubaRenderer(SceneSpec.from_dict(data))
+        r = ground_truth(SceneSpec.from_dict(data))
         return r, r.truth(0), r.truth(1)
     return run

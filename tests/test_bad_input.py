@@ -26,6 +26,7 @@ from test_cli import cli
 from test_spec import EXAMPLE
 
 import render.api
+import render.pipeline
 from render.api import generate, render_file, render_stress
 from scenes.errors import SpecError
 from scenes.families import load_family_config
@@ -210,12 +211,13 @@ def locked(tmp_path):
 NO_RENDER = textwrap.dedent("""
     import sys
     import render.api
+    import render.pipeline
     from scenes.errors import SpecError
 
     def no_render(*args, **kwargs):
         raise AssertionError("a render started")
 
-    render.api.MitsubaRenderer = render.api.run_corpus = no_render
+    render.pipeline.image_backend = render.api.run_corpus = no_render
     try:
         getattr(render.api, sys.argv[1])(*sys.argv[2:])
     except SpecError as exc:
@@ -237,7 +239,7 @@ def api_without_renderer(function: str, *args: str, prefix=()) -> str:
 def no_render(monkeypatch):
     def fail(*args, **kwargs):
         raise AssertionError("a render started")
-    monkeypatch.setattr(render.api, "MitsubaRenderer", fail)
+    monkeypatch.setattr(render.pipeline, "image_backend", fail)
     monkeypatch.setattr(render.api, "run_corpus", fail)
 
 

@@ -12,9 +12,9 @@ import pytest
 from test_spec import EXAMPLE
 
 from render.io import read_exr, read_pfm, read_png
-from render.layers import LAYER_FILES
 from render.masks import Mask, has
-from render.sample import SAMPLE_FILES
+from render.sample_folder import SAMPLE_FILES
+from render.truth.layers import LAYER_FILES
 
 
 def cli(*args: str, cwd=None) -> subprocess.CompletedProcess:

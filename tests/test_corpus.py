@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from render import corpus
-from render.corpus import KILL_ENV, Job, run_corpus
-from render.dataset import Dataset
+from render.corpus import engines
+from render.corpus.dataset import Dataset
+from render.corpus.engines import KILL_ENV, Job, run_corpus
 from train.cli import _report
 
 SMALL = """family: flying
@@ -164,7 +164,7 @@ def recycled_pool_run(tmp_path: Path, monkeypatch, n: int) -> dict[int, list[int
     served: dict[int, list[int]] = {}
     procs = []
 
-    class Counted(corpus._Worker):
+    class Counted(engines._Worker):
         def __init__(self, *a):
             super().__init__(*a)
             served[self.proc.pid] = []
@@ -174,7 +174,7 @@ def recycled_pool_run(tmp_path: Path, monkeypatch, n: int) -> dict[int, list[int
             served[self.proc.pid].append(job.index)
             super().send(job)
 
-    monkeypatch.setattr(corpus, "_Worker", Counted)
+    monkeypatch.setattr(engines, "_Worker", Counted)
     assert run_corpus(tmp_path / "two", jobs, meta, workers=2)["done"] == n
     assert sorted(i for got in served.values() for i in got) == list(range(n))
     assert not any(p.is_alive() for p in procs)
@@ -183,8 +183,8 @@ def recycled_pool_run(tmp_path: Path, monkeypatch, n: int) -> dict[int, list[int
 
 
 def test_pool_workers_are_replaced_after_a_bounded_number_of_samples(tmp_path, monkeypatch):
-    monkeypatch.setattr(corpus, "SAMPLES_PER_WORKER", 2)
-    monkeypatch.setattr(corpus, "WORKER_GROWTH_MB", None)
+    monkeypatch.setattr(engines, "SAMPLES_PER_WORKER", 2)
+    monkeypatch.setattr(engines, "WORKER_GROWTH_MB", None)
     served = recycled_pool_run(tmp_path, monkeypatch, 5)
     assert max(map(len, served.values())) == 2
     assert len(served) == 3  # two at the start, one replacing the first to finish two
@@ -194,16 +194,16 @@ def test_pool_workers_are_replaced_when_their_memory_grows(tmp_path, monkeypatch
     """A worker whose resident memory (faked: 100 MB more at every look) exceeds the
     pool's least after a first sample by more than WORKER_GROWTH_MB is replaced after
     its second sample."""
-    assert 10 < corpus.resident_mb(os.getpid()) <= getrusage(RUSAGE_SELF).ru_maxrss / 1024 + 1
-    assert corpus.resident_mb(2**22 + 1) is None  # above Linux's largest pid
+    assert 10 < engines.resident_mb(os.getpid()) <= getrusage(RUSAGE_SELF).ru_maxrss / 1024 + 1
+    assert engines.resident_mb(2**22 + 1) is None  # above Linux's largest pid
     looks: dict[int, int] = {}
 
     def growing(pid: int) -> float:
         looks[pid] = looks.get(pid, 0) + 1
         return 100.0 * looks[pid]
 
-    monkeypatch.setattr(corpus, "resident_mb", growing)
-    monkeypatch.setattr(corpus, "WORKER_GROWTH_MB", 64.0)
+    monkeypatch.setattr(engines, "resident_mb", growing)
+    monkeypatch.setattr(engines, "WORKER_GROWTH_MB", 64.0)
     served = recycled_pool_run(tmp_path, monkeypatch, 5)
     assert max(map(len, served.values())) == 2 and len(served) == 3
 
@@ -218,8 +218,8 @@ def test_a_pool_worker_that_starts_large_is_replaced_after_one_sample(tmp_path, 
         small[:] = small or [pid]
         return 100.0 if pid == small[0] else 300.0
 
-    monkeypatch.setattr(corpus, "resident_mb", by_worker)
-    monkeypatch.setattr(corpus, "WORKER_GROWTH_MB", 64.0)
+    monkeypatch.setattr(engines, "resident_mb", by_worker)
+    monkeypatch.setattr(engines, "WORKER_GROWTH_MB", 64.0)
     served = recycled_pool_run(tmp_path, monkeypatch, 6)
     others = [len(got) for pid, got in served.items() if pid != small[0]]
     assert others and all(k == 1 for k in others), served

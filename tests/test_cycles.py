@@ -9,11 +9,12 @@ import pytest
 import trimesh
 from conftest import affine, rig_dict, rotation_xyz, scene_dict
 
-from render.assets import import_asset
-from render.bpy_env import fresh_session
-from render.cycles_backend import CyclesRenderer
+from render.cycles.assets import import_asset
+from render.cycles.renderer import CyclesRenderer
+from render.cycles.session import fresh_session
 from render.masks import Mask
-from render.mitsuba_backend import MitsubaRenderer
+from render.mitsuba.renderer import MitsubaRenderer
+from render.pipeline import ground_truth
 from scenes.errors import SpecError
 from scenes.spec import SceneSpec
 
@@ -67,13 +68,14 @@ def _scene(lights: list[dict] | None = None) -> SceneSpec:
 @pytest.fixture(scope="module")
 def renderers():
     spec = _scene()
-    return MitsubaRenderer(spec), CyclesRenderer(spec)
+    mitsuba = MitsubaRenderer(spec)
+    return mitsuba, CyclesRenderer(spec), ground_truth(spec, images=mitsuba)
 
 
 @pytest.mark.parametrize("view", [0, 1])
 def test_z_pass_is_the_exact_camera_z_depth(renderers, view):
-    mitsuba, cycles = renderers
-    truth = mitsuba.truth(view)
+    _, cycles, ground = renderers
+    truth = ground.truth(view)
     z = cycles.depth_pass(view)
     assert z.shape == truth.depth.shape and z.dtype == np.float32
     inner = (truth.masks & Mask.EDGE) == 0
@@ -87,7 +89,7 @@ def test_z_pass_is_the_exact_camera_z_depth(renderers, view):
 
 @pytest.mark.parametrize("view", [0, 1])
 def test_mean_brightness_matches_mitsuba(renderers, view):
-    mitsuba, cycles = renderers
+    mitsuba, cycles, _ = renderers
     a = cycles.render_view(view, SPP)
     b = mitsuba.render_view(view, SPP)
     assert a.shape == b.shape == (48, 64, 3) and a.dtype == np.float32
@@ -113,7 +115,7 @@ def test_light_units_match_mitsuba(light):
 
 
 def test_renderer_rebuilds_after_the_session_was_reset(renderers):
-    _, cycles = renderers
+    _, cycles, _ = renderers
     before = cycles.depth_pass(0)
     fresh_session(object())  # what an asset import or another renderer does
     np.testing.assert_array_equal(cycles.depth_pass(0), before)
@@ -201,7 +203,7 @@ def test_generate_with_cycles_images_passes_check(tmp_path):
 @pytest.mark.bpy
 def test_pool_workers_start_after_bpy_was_imported_here(tmp_path):
     """A driver that rendered with Cycles in-process can still start Cycles workers."""
-    from render.corpus import Job, run_corpus
+    from render.corpus.engines import Job, run_corpus
 
     fresh_session(object())  # bpy imported here: its script folders join sys.path
     scene = scene_dict(rig_dict(width=24, height=18), [{

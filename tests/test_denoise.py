@@ -1,4 +1,5 @@
-"""render.denoise: OIDN on each view's radiance (albedo/normal AOVs), never on ground truth."""
+"""render.imaging.denoise: OIDN on each view's radiance (albedo/normal AOVs), never on
+ground truth."""
 
 from __future__ import annotations
 
@@ -8,10 +9,10 @@ import numpy as np
 import pytest
 from conftest import affine, rig_dict, scene_dict
 
-from render.api import render_sample
-from render.denoise import denoise
+from render.imaging.denoise import denoise
 from render.io import read_exr
-from render.mitsuba_backend import MitsubaRenderer
+from render.mitsuba.renderer import MitsubaRenderer
+from render.pipeline import render_sample
 from scenes.errors import SpecError
 from scenes.families import load_family_config, sample_scene
 from scenes.spec import SceneSpec
@@ -119,7 +120,7 @@ def test_family_config_denoise_reaches_the_scene():
 
 @pytest.mark.bpy
 def test_cycles_denoises_with_its_own_oidn():
-    from render.cycles_backend import CyclesRenderer
+    from render.cycles.renderer import CyclesRenderer
 
     def view0(mode: str, spp: int) -> np.ndarray:
         return np.clip(CyclesRenderer(_scene(mode, spp)).render_view(0), 0, 1)

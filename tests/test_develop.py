@@ -1,5 +1,5 @@
 """Fog compositing (Koschmieder) and metered exposure: the image pipeline after the
-renderer (render/fog.py, render/exposure.py, render/develop.py)."""
+renderer (render/imaging/fog.py, render/imaging/exposure.py, render/imaging/develop.py)."""
 
 from __future__ import annotations
 
@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 from conftest import affine, rig_dict, scene_dict
 
-from render.develop import fogged
-from render.exposure import LUMA, metered_scale, pair_exposure
-from render.fog import airlight, composite_fog
-from render.mitsuba_backend import MitsubaRenderer
+from render.imaging.develop import fogged
+from render.imaging.exposure import LUMA, metered_scale, pair_exposure
+from render.imaging.fog import airlight, composite_fog
+from render.mitsuba.renderer import MitsubaRenderer
+from render.pipeline import ground_truth
 from scenes.spec import FogSpec, SceneSpec, SensorPair, SensorSpec
 
 
@@ -66,7 +67,8 @@ def test_composited_fog_uses_each_views_exact_transmittance():
     spec = wall_scene({"density": 0.2, "albedo": [0.9, 0.9, 0.9]})
     r = MitsubaRenderer(spec)
     clear = (r.render_view(0), r.render_view(1))
-    truths = (r.truth(0), r.truth(1))
+    truth = ground_truth(spec, images=r)
+    truths = (truth.truth(0), truth.truth(1))
     out = fogged(spec, clear, truths)
     sky = (truths[0].masks & (1 << 6)) != 0
     assert 0.1 < sky.mean() < 0.9
@@ -81,7 +83,8 @@ def test_volumetric_mode_traces_the_medium_instead():
     spec = wall_scene({"density": 0.2, "mode": "volumetric"})
     r = MitsubaRenderer(spec)
     clear = (r.render_view(0), r.render_view(1))
-    truths = (r.truth(0), r.truth(1))
+    truth = ground_truth(spec, images=r)
+    truths = (truth.truth(0), truth.truth(1))
     assert fogged(spec, clear, truths) is clear  # nothing composited
     plain = MitsubaRenderer(wall_scene(None)).render_view(0)
     assert np.abs(clear[0] - plain).mean() > 0.01  # the medium changed the render

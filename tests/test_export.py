@@ -15,8 +15,8 @@ import pytest
 import torch
 from PIL import Image
 
-from render.dataset import Dataset
-from render.export import export_dataset, held_out
+from render.corpus.dataset import Dataset
+from render.corpus.export import export_dataset, held_out
 from render.io import read_pfm, write_pfm, write_png_rgb, write_png_u8, write_png_u16
 from render.masks import Mask, has, nocc_from_masks
 from render.rig import StereoRig

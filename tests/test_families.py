@@ -12,10 +12,9 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from render.api import render_sample
 from render.io import read_exr, read_png
 from render.masks import Mask, has
-from render.mitsuba_backend import MitsubaRenderer
+from render.pipeline import ground_truth, render_sample
 from scenes import weather
 from scenes.colour import srgb_to_linear
 from scenes.families import FAMILIES, load_family_config, sample_scene
@@ -40,7 +39,7 @@ def test_family_renders_and_fills_the_requested_disparity_range(family, tmp_path
     inside = total = 0
     for index in range(3):  # a small batch, ground truth only
         spec, _ = sample_scene(cfg, seed=11, index=index)
-        t = MitsubaRenderer(spec).truth(0)
+        t = ground_truth(spec).truth(0)
         d = t.disparity[has(t.masks, Mask.VALID)]
         inside += int(np.count_nonzero((d >= cfg.disparity.low) & (d <= cfg.disparity.high)))
         total += d.size

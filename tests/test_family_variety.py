@@ -14,10 +14,9 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from render.api import render_sample
 from render.io import read_exr, read_pfm, read_png
 from render.masks import Mask, has
-from render.mitsuba_backend import MitsubaRenderer
+from render.pipeline import ground_truth, render_sample
 from scenes.errors import SpecError
 from scenes.families import load_family_config, sample_scene, street
 from scenes.families.config import Range
@@ -182,7 +181,7 @@ def test_rooms_of_every_kind_keep_the_depth_range_and_exact_masks(layout):
     shares = []
     for i in range(3):
         spec, _ = sample_scene(cfg, seed=13, index=i)
-        r = MitsubaRenderer(spec)
+        r = ground_truth(spec)
         shares += [check_truth(spec, r.truth(view), cfg) for view in (0, 1)]
     assert min(shares) >= 0.98, shares
 
@@ -200,7 +199,7 @@ def test_thin_specular_and_transparent_furniture_reach_the_masks():
     seen = Counter()
     for i in range(5):
         spec, _ = sample_scene(cfg, seed=2, index=i)
-        t = MitsubaRenderer(spec).truth(0)
+        t = ground_truth(spec).truth(0)
         assert check_truth(spec, t, cfg) >= 0.98
         for bit in (Mask.THIN, Mask.SPECULAR, Mask.TRANSPARENT):
             seen[bit] += int(has(t.masks, bit).sum())
@@ -213,7 +212,7 @@ def test_streets_keep_the_depth_range_and_exact_masks():
     shares = []
     for i in range(2):
         spec, _ = sample_scene(cfg, seed=13, index=i)
-        shares.append(check_truth(spec, MitsubaRenderer(spec).truth(0), cfg))
+        shares.append(check_truth(spec, ground_truth(spec).truth(0), cfg))
     assert min(shares) >= 0.97, shares
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from render.mitsuba_backend import MitsubaRenderer
+from render.pipeline import ground_truth
 from scenes.builders import FLYING_KINDS, flying_shape
 from scenes.builders.flying import THIN_KINDS
 from scenes.families import load_family_config, sample_scene
@@ -70,7 +70,7 @@ def test_objects_cover_most_of_the_image():
     coverage, wide = [], []
     for index in range(3):
         spec, _ = sample_scene(cfg, seed=11, index=index)
-        t = MitsubaRenderer(spec).truth(0)
+        t = ground_truth(spec).truth(0)
         names = [o.name for o in spec.objects]
         objects = np.asarray([n.startswith(("shape", "rod")) for n in names])
         inst = t.instance.astype(np.int64)

@@ -12,7 +12,7 @@ import pytest
 from conftest import REPO
 
 from render.api import generate
-from render.dataset import mask_shares
+from render.corpus.dataset import mask_shares
 from render.io import read_png
 from render.masks import Mask
 from scenes.errors import SpecError

@@ -10,13 +10,13 @@ import pytest
 import torch
 
 from render.api import render_stress
-from render.check import SampleCheck, check_contents, check_dataset, layer_problems
-from render.export import export_dataset
+from render.corpus.check import SampleCheck, check_contents, check_dataset, layer_problems
+from render.corpus.export import export_dataset
 from render.io import read_kitti_disparity, read_pfm, read_png, write_exr
-from render.layers import LAYER_FILES, read_second_layer, reflect
 from render.masks import Mask, has
-from render.mitsuba_backend import MitsubaRenderer
-from render.truth import pixel_rays
+from render.pipeline import ground_truth
+from render.truth.layers import LAYER_FILES, read_second_layer, reflect
+from render.truth.views import pixel_rays
 from scenes.errors import SpecError
 from scenes.spec import SceneSpec
 from scenes.stress import default_rig, reflective
@@ -49,7 +49,7 @@ def test_reflective_suite_mirrors_reflect_textured_surroundings(case):
     """Every mirror pixel's reflection ends on a textured surface, most of them on the
     walls around the camera (before, they saw the empty environment: a white panel)."""
     spec = SceneSpec.from_dict(case.scene)
-    renderer = MitsubaRenderer(spec)
+    renderer = ground_truth(spec)
     truth = renderer.truth(0)
     names = [o.name for o in spec.objects]
     mirror = truth.instance == names.index("mirror") + 1
@@ -67,7 +67,7 @@ def test_reflective_suite_mirrors_reflect_textured_surroundings(case):
 def test_sample_folders_hold_layer2_files_equal_to_the_truth(corpus):
     for folder in samples(corpus):
         assert all((folder / name).is_file() for name in LAYER_FILES)
-        renderer = MitsubaRenderer(SceneSpec.load(folder / "scene.json"), folder)
+        renderer = ground_truth(SceneSpec.load(folder / "scene.json"), folder)
         for view in (0, 1):
             layer, truth = read_second_layer(folder, view), renderer.truth(view).layer2
             np.testing.assert_array_equal(layer.disparity, truth.disparity)

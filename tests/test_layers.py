@@ -1,4 +1,4 @@
-"""Layer 2 (render/layers.py) against closed forms: a planar mirror's virtual image, a thin
+"""Layer 2 (render/truth/layers.py) against closed forms: a planar mirror's virtual image, a thin
 pane, a refracting slab, total internal reflection and the Fresnel weights."""
 
 from __future__ import annotations
@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from conftest import affine, rig_dict, rotation_xyz, scene_dict
 
-from render.layers import fresnel_dielectric, opaque_eta, schlick
 from render.masks import Mask, has
 from render.rig import StereoRig
+from render.truth.layers import fresnel_dielectric, opaque_eta, schlick
 from scenes import material_library as lib
 from scenes.placement import facing_camera
 

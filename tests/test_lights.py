@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import affine, rig_dict, scene_dict
 
-from render.mitsuba_backend import MitsubaRenderer
+from render.mitsuba.renderer import MitsubaRenderer
 from scenes.placement import facing_camera
 from scenes.spec import SceneSpec
 

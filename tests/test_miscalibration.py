@@ -15,13 +15,13 @@ from conftest import affine, rig_dict, scene_dict
 from scipy import ndimage
 from test_photometric import coverage_centroid, textured
 
-from render.api import render_sample
-from render.check import SampleCheck, check_contents
+from render.corpus.check import SampleCheck, check_contents
 from render.io import read_pfm, read_png
 from render.masks import Mask, has
-from render.mitsuba_backend import MitsubaRenderer
+from render.mitsuba.renderer import MitsubaRenderer
+from render.pipeline import ground_truth, render_sample
 from render.rig import StereoRig
-from render.truth import view_truth
+from render.truth.views import view_truth
 from scenes.errors import SpecError
 from scenes.families import load_family_config, sample_scene
 from scenes.families.config import FamilyConfig
@@ -79,7 +79,7 @@ def test_pitch_flow_dy_equals_the_hand_computed_value():
     cx, cy = w / 2, h / 2
     spec = SceneSpec.from_dict(scene_dict(
         miscalibrated(rig_dict(width=w, height=h, f=f, baseline=b), pitch=pitch), [wall()]))
-    r = MitsubaRenderer(spec)
+    r = ground_truth(spec)
     flow = r.flow()
     assert flow.shape == (h, w, 3) and flow.dtype == np.float32
     c, s = np.cos(np.radians(pitch)), np.sin(np.radians(pitch))
@@ -118,7 +118,7 @@ def test_flow_is_the_projection_through_the_true_calibration():
                {"name": "ball", "shape": {"type": "sphere"},
                 "to_world": affine((0.4,) * 3, (0.2, -0.1, 1.5)),
                 "material": {"base_color": [0.5] * 3}}]
-    r = MitsubaRenderer(SceneSpec.from_dict(scene_dict(rig, objects)))
+    r = ground_truth(SceneSpec.from_dict(scene_dict(rig, objects)))
     flow, t0 = r.flow(), r.truth(0)
     true = {k: np.asarray(v) for k, v in r.rig.to_calib_dict()["true"].items()
             if k != "miscalibration"}
@@ -188,8 +188,9 @@ def test_true_right_image_sits_where_the_true_camera_puts_it():
                         roll=3.0, yaw=-1.5, focal_scale=0.05, cy_offset=2.5)
     r = MitsubaRenderer(SceneSpec.from_dict(scene_dict(rig, [ball], spp=64)))
     coverage = 1.0 - r.render_view(1)[..., 1]
-    seen = has(view_truth(r.caster, r.rig, 1, r.table).masks, Mask.VALID).astype(float)
-    nominal = has(r.truth(1).masks, Mask.VALID).astype(float)
+    g = ground_truth(r.spec, images=r)
+    seen = has(view_truth(g.caster, g.rig, 1, g.table).masks, Mask.VALID).astype(float)
+    nominal = has(g.truth(1).masks, Mask.VALID).astype(float)
     np.testing.assert_allclose(coverage_centroid(coverage), coverage_centroid(seen), atol=0.1)
     assert np.hypot(*np.subtract(coverage_centroid(coverage), coverage_centroid(nominal))) > 2
 
@@ -197,7 +198,7 @@ def test_true_right_image_sits_where_the_true_camera_puts_it():
 @pytest.mark.bpy
 def test_cycles_renders_the_true_right_camera():
     """Cycles' Z pass of the right view is the camera-z depth of the true right camera."""
-    from render.cycles_backend import CyclesRenderer
+    from render.cycles.renderer import CyclesRenderer
 
     rig = miscalibrated(rig_dict(width=64, height=48, f=55.0, baseline=0.2), pitch=2.0,
                         roll=-1.0, yaw=1.0, focal_scale=0.04, cy_offset=-2.0)
@@ -205,7 +206,7 @@ def test_cycles_renders_the_true_right_camera():
                 "to_world": affine((5, 5, 1), (0, 0, 4.0), rx(30.0)),
                 "material": {"base_color": [0.5] * 3}}]
     spec = SceneSpec.from_dict(scene_dict(rig, objects, spp=4))
-    m = MitsubaRenderer(spec)
+    m = ground_truth(spec)
     truth = view_truth(m.caster, m.rig, 1, m.table)
     z = CyclesRenderer(spec).depth_pass(1)
     valid = has(truth.masks, Mask.VALID) & ~has(truth.masks, Mask.EDGE)
@@ -263,7 +264,7 @@ def test_generate_check_and_evaluate_report_robustness_by_misalignment(tmp_path)
     """A tiny corpus, half miscalibrated: ``check`` passes it, and ``evaluate`` bins its
     samples by their largest vertical flow, perfect rigs in the first bin."""
     from render.api import generate
-    from render.check import check_dataset
+    from render.corpus.check import check_dataset
     from train.evaluate import SGBMMethod, evaluate
     from train.robustness import vertical_misalignment
 

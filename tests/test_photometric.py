@@ -7,7 +7,8 @@ from conftest import affine, rig_dict, rotation_xyz, scene_dict
 from scipy import ndimage
 
 from render.masks import Mask, has
-from render.mitsuba_backend import MitsubaRenderer
+from render.mitsuba.renderer import MitsubaRenderer
+from render.pipeline import ground_truth
 from scenes.spec import SceneSpec
 
 LAMBERT = {"roughness": 1.0, "specular": 0.0, "metallic": 0.0}
@@ -32,7 +33,7 @@ def test_warping_right_image_by_disparity_reproduces_left():
                                                    baseline=0.15, doffs=2.0), objects, spp=256))
     r = MitsubaRenderer(spec)
     im0, im1 = r.render_view(0), r.render_view(1)
-    t0 = r.truth(0)
+    t0 = ground_truth(spec, images=r).truth(0)
     h, w = t0.disparity.shape
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
     x1 = u - t0.disparity  # x1 = x0 - d, in pixel-index units (centres cancel)
@@ -64,9 +65,10 @@ def test_rendered_silhouette_sits_where_ground_truth_puts_it():
             "material": {"base_color": [0, 0, 0], **LAMBERT}}
     rig = rig_dict(width=128, height=96, f=110.0, cx=58.7, cy=51.2, doffs=6.3, baseline=0.2)
     r = MitsubaRenderer(SceneSpec.from_dict(scene_dict(rig, [ball], spp=256)))
+    truth = ground_truth(r.spec, images=r)
     for view in (0, 1):
         coverage = 1.0 - r.render_view(view)[..., 1]  # sky radiance is exactly 1
-        valid = has(r.truth(view).masks, Mask.VALID).astype(float)
+        valid = has(truth.truth(view).masks, Mask.VALID).astype(float)
         got, want = coverage_centroid(coverage), coverage_centroid(valid)
         assert abs(coverage.sum() - valid.sum()) < 0.01 * valid.sum()
         np.testing.assert_allclose(got, want, atol=0.05)

@@ -20,7 +20,7 @@ import torch
 import yaml
 from torch.utils.data import DataLoader
 
-from render.shards import INDEX, folder_path
+from render.corpus.shards import INDEX, folder_path
 from scenes.errors import SpecError
 from train.augment import AugmentConfig, Augmentor
 from train.config import load_train_config

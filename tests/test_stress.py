@@ -12,7 +12,7 @@ import pytest
 
 from render.io import read_exr, read_png
 from render.masks import Mask, has
-from render.mitsuba_backend import MitsubaRenderer
+from render.pipeline import ground_truth
 from scenes.spec import SceneSpec
 from scenes.stress import SUITES, WIRE_WIDTHS_PX, default_rig, thin
 
@@ -122,7 +122,7 @@ def test_unknown_suite_is_a_clear_error(tmp_path):
 @pytest.mark.parametrize("case", thin(default_rig(), 0), ids=lambda c: c.name)
 def test_thin_wire_width_in_the_mask_matches_the_request(case):
     """At 320x240 the mean count of a wire's THIN pixels per image column is its width."""
-    truth = MitsubaRenderer(SceneSpec.from_dict(case.scene)).truth(0)
+    truth = ground_truth(SceneSpec.from_dict(case.scene)).truth(0)
     spec_names = [o["name"] for o in case.scene["objects"]]
     widths = []
     for k in range(3):

@@ -16,8 +16,8 @@ from test_bad_input import files_of
 from test_image_textures import write_photos
 
 from render.api import generate, render_file
-from render.check import check_dataset
-from render.dataset import Dataset
+from render.corpus.check import check_dataset
+from render.corpus.dataset import Dataset
 from scenes.errors import SpecError
 from scenes.families import load_family_config, sample_scene
 from scenes.families.texture_pool import takes_photo

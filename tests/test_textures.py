@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from render.api import render_sample
+from render.pipeline import render_sample
 from scenes.families import FAMILIES, load_family_config, sample_scene
 from scenes.spec import PROCEDURAL_TYPES, MaterialSpec, SceneSpec
 from scenes.textures import texture_image
@@ -164,7 +164,7 @@ def _checker_plane(scale: float, resolution: int, repeat: float) -> SceneSpec:
 def test_texture_repeat_tiles_the_bitmap_in_mitsuba():
     """A 2x2 checker repeated twice per UV unit (64 texels per copy) is the 4x4 checker at
     128 texels: the same texel per UV, so the same image; unrepeated it is coarser."""
-    from render.mitsuba_backend import MitsubaRenderer
+    from render.mitsuba.renderer import MitsubaRenderer
 
     def render(scale, resolution, repeat):
         return MitsubaRenderer(_checker_plane(scale, resolution, repeat)).render_view(0)
@@ -177,8 +177,9 @@ def test_texture_repeat_tiles_the_bitmap_in_mitsuba():
 def test_texture_repeat_scales_the_cycles_uvs_and_shares_one_bitmap():
     """Cycles' UVs are the mesh's box-projected ones times the repeat; Mitsuba keeps one
     bitmap for materials that differ only in their repeat and scales its lookup."""
-    from render.cycles_scene import _object_geometry
-    from render.mitsuba_scene import bsdf_dict
+    from render.cycles.scene import _object_geometry
+    from render.mitsuba.scene import bsdf_dict
+    from render.sample_assets import SampleAssets
 
     box = {"type": "mesh", "vertices": [[0, 0, 0], [4, 0, 0], [4, 1, 0], [0, 1, 0]],
            "faces": [[0, 1, 2], [0, 2, 3]]}
@@ -190,11 +191,13 @@ def test_texture_repeat_scales_the_cycles_uvs_and_shares_one_bitmap():
     spec = SceneSpec.from_dict({"rig": {"width": 8, "height": 6, "fx": 8, "fy": 8, "cx": 4,
                                         "cy": 3, "baseline": 0.1},
                                 "objects": [obj(1.0), obj(2.5)], "render": {"spp": 1}})
-    uv1 = _object_geometry(spec.objects[0], None, "o")[2]
-    uv25 = _object_geometry(spec.objects[1], None, "o")[2]
+    assets = SampleAssets()
+    uv1 = _object_geometry(spec.objects[0], assets, "objects[0]")[2]
+    uv25 = _object_geometry(spec.objects[1], assets, "objects[1]")[2]
     assert np.allclose(uv25, 2.5 * uv1) and uv1.max() == pytest.approx(1.0)
     bitmaps: dict = {}
-    plain, tiled = (bsdf_dict(o.material, bitmaps)["bsdf"]["base_color"] for o in spec.objects)
+    plain, tiled = (bsdf_dict(o.material, assets, bitmaps)["bsdf"]["base_color"]
+                    for o in spec.objects)
     assert len(bitmaps) == 1 and plain["bitmap"] is tiled["bitmap"]
     assert "to_uv" not in plain
     assert np.allclose(np.array(tiled["to_uv"].matrix)[:3, :3], np.diag([2.5, 2.5, 1.0]))

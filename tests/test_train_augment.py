@@ -8,9 +8,9 @@ import torch
 from conftest import affine, real_data, rig_dict, rotation_xyz, scene_dict
 
 from mocha.geometry import warp_right_to_left
-from render.api import render_sample
-from render.dataset import Dataset
+from render.corpus.dataset import Dataset
 from render.masks import Mask
+from render.pipeline import render_sample
 from scenes.spec import SceneSpec
 from train.augment import (
     AugmentConfig,

@@ -10,8 +10,8 @@ import torch
 from conftest import real_data
 from torch.utils.data import Dataset as TorchDataset
 
-from render.dataset import Dataset
-from render.export import export_dataset
+from render.corpus.dataset import Dataset
+from render.corpus.export import export_dataset
 from render.io import (
     read_pfm,
     read_png,

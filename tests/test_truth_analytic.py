@@ -8,7 +8,7 @@ import trimesh
 from conftest import affine, rig_dict, rotation_xyz, scene_dict
 
 from render.masks import Mask, has
-from render.mitsuba_backend import MitsubaRenderer
+from render.pipeline import ground_truth
 from render.rig import StereoRig
 from scenes.spec import RigSpec, SceneSpec
 
@@ -168,7 +168,7 @@ def test_mesh_file_matches_the_canonical_primitive(truth_of, tmp_path):
         box.export(tmp_path / f"box.{ext}")
         data = scene_dict(rig, [{"name": "c", "shape": {"type": "mesh", "path": f"box.{ext}"},
                                  "to_world": pose}])
-        r = MitsubaRenderer(SceneSpec.from_dict(data, base_dir=tmp_path), tmp_path)
+        r = ground_truth(SceneSpec.from_dict(data, base_dir=tmp_path), tmp_path)
         for ref, view in ((ref0, 0), (ref1, 1)):
             got = r.truth(view)
             np.testing.assert_array_equal(got.masks, ref.masks)

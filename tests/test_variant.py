@@ -11,7 +11,7 @@ import numpy as np
 from test_spec import EXAMPLE
 
 from render.io import read_pfm, read_png
-from render.mitsuba_env import choose_variant, find_libllvm
+from render.mitsuba.env import choose_variant, find_libllvm
 
 
 def fake_libs(folder, names):

@@ -12,7 +12,9 @@ import sys
 import time
 from pathlib import Path
 
+from render.names import BACKENDS, ENGINES, LAYOUTS
 from scenes.errors import SpecError
+from scenes.suite_names import SUITE_NAMES
 from train.formats import FORMATS, STREAMED
 
 
@@ -73,7 +75,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
     shards = None
     if args.shards is not None:  # packed as samples finish, from the manifest
-        from render.shards import CorpusShards
+        from render.corpus.shards import CorpusShards
 
         shards = CorpusShards(args.out, args.shards, args.shard_size, args.n)
     elif args.shard_size is not None:
@@ -98,7 +100,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
 
 def _cmd_preview(args: argparse.Namespace) -> int:
-    from render.preview import preview_dataset
+    from render.corpus.preview import preview_dataset
 
     shown = preview_dataset(args.dataset, args.out, args.n)
     print(f"wrote {args.out} ({shown} samples)")
@@ -109,8 +111,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from render.check import check_dataset
-    from render.shards import check_shard_set, is_shard_set
+    from render.corpus.check import check_dataset
+    from render.corpus.shards import check_shard_set, is_shard_set
 
     shards = is_shard_set(args.dataset)  # then L/R and warp are of each shard's 1st sample
     if shards:
@@ -139,7 +141,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from render.export import export_dataset
+    from render.corpus.export import export_dataset
 
     if args.shard_size is not None and args.layout != "webdataset":
         raise SpecError("--shard-size: only with --layout webdataset")
@@ -236,13 +238,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--spp", type=_positive_int, help="samples per pixel (overrides the scene)")
     p.add_argument("--force", action="store_true", help="replace an existing output folder")
     p.add_argument("--linear-exr", action="store_true", help="also write linear im*.exr")
-    p.add_argument("--backend", choices=("mitsuba", "cycles"), default="mitsuba",
+    p.add_argument("--backend", choices=BACKENDS, default=BACKENDS[0],
                    help="image renderer (ground truth always from the exact ray caster)")
     p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("stress", help="render a stress-test suite as a dataset folder")
-    p.add_argument("--suite", required=True, help="reflective, transparent, thin, textureless, "
-                   "repetitive, fog, rain, snow, night, noise, exposure or all")
+    p.add_argument("--suite", required=True, help=f"{', '.join(SUITE_NAMES)} or all")
     p.add_argument("--out", type=Path, required=True, help="dataset folder (resumable)")
     p.add_argument("--width", type=_positive_int, default=320)
     p.add_argument("--height", type=_positive_int, default=240)
@@ -258,9 +259,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--spp", type=_positive_int, help="samples per pixel (overrides the config)")
     p.add_argument("--workers", type=_positive_int, default=1, help="parallel renderers")
-    p.add_argument("--engine", choices=("local", "ray"), default="local")
+    p.add_argument("--engine", choices=ENGINES, default=ENGINES[0])
     p.add_argument("--ray-address", help="an existing Ray cluster (default: start a local one)")
-    p.add_argument("--backend", choices=("mitsuba", "cycles"), default="mitsuba",
+    p.add_argument("--backend", choices=BACKENDS, default=BACKENDS[0],
                    help="image renderer (ground truth always from the exact ray caster)")
     p.add_argument("--shards", type=Path, metavar="DIR", help="also pack the samples into "
                    "webdataset tar shards in DIR as they finish (resumable)")
@@ -284,8 +285,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("export", help="write a dataset in the SceneFlow, Middlebury or "
                        "KITTI layout, or as webdataset tar shards")
     p.add_argument("dataset", type=Path)
-    p.add_argument("--layout", required=True,
-                   choices=("sceneflow", "middlebury", "kitti", "webdataset"))
+    p.add_argument("--layout", required=True, choices=LAYOUTS)
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--test-fraction", type=float, default=0.1,
                    help="sceneflow: share of samples (the last by index) in the TEST split, "

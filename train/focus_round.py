@@ -18,7 +18,7 @@ from pathlib import Path
 import yaml
 
 from render.api import generate
-from render.dataset import mask_shares
+from render.corpus.dataset import mask_shares
 from train.config import load_train_config
 from train.evaluate import ModelMethod, evaluate, load_model
 from train.loop import train

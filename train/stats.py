@@ -18,7 +18,7 @@ docs/realism.md:
 * ``lr_residual``: median over VALID, non-occluded (neither OCCLUDED nor OUT_OF_VIEW,
   where the source has masks) pixels whose match lies inside the right image of the
   per-pixel mean over RGB of ``|I0(x) - I1(x - d(x))|``, ``I1`` sampled bilinearly at the
-  ground-truth disparity (``render.check``'s warp);
+  ground-truth disparity (``render.corpus.check``'s warp);
 * ``disp_p5``, ``disp_p50``, ``disp_p95``: percentiles of the valid disparities divided
   by the image width; ``valid``: share of pixels with ground truth;
 * ``sgbm_bad2``: OpenCV SGBM (``train.evaluate.SGBMMethod``) bad-2 (error > 2 px) on
@@ -49,7 +49,7 @@ import torch
 from matplotlib.figure import Figure
 from scipy import ndimage
 
-from render.check import _sample_at
+from render.corpus.check import _sample_at
 from scenes.errors import SpecError
 from train.datasets import LOADERS
 from train.datasets.builtin import BuiltinMotorcycle

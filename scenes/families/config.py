@@ -131,7 +131,7 @@ class WeatherProbs(Strict):
 class SensorRanges(Strict):
     """Sensor draws per sample (docs/realism.md has the calibration against real pairs).
 
-    ``metering: auto`` meters each pair (render/exposure.py) at a key drawn from
+    ``metering: auto`` meters each pair (render/imaging/exposure.py) at a key drawn from
     ``key`` (``night_key`` at night), ``exposure_ev`` jitters around it within the
     highlight cap; ``deliberate_exposure`` is the share of samples over- or under-exposed
     on purpose by ``deliberate_ev`` stops (sign drawn), tagged ``exposure_bias_ev``.

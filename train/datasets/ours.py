@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from render.dataset import Dataset
+from render.corpus.dataset import Dataset
 from render.io import decode_pfm, decode_png
-from render.layers import decode_second_layer, layer_files
 from render.masks import Mask, has
 from render.rig import parse_calib_txt
+from render.truth.layers import decode_second_layer, layer_files
 from scenes.errors import SpecError
 from train.datasets.base import StereoDataset, Transform
 from train.datasets.sample import add_layer2, make_sample, parse_calib_json, rgb_of

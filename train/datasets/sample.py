@@ -16,7 +16,7 @@ A sample is a plain dict (so that ``torch.utils.data.default_collate`` batches i
 * ``disparity_layer2``, ``valid_layer2``, ``weight_layer2`` (only our corpora, when
   asked for: ``layers=True``): ``(1, H, W)`` float32 layer-2 disparity of the left view
   (0 where invalid), bool where it is valid, float32 weight in [0, 1]
-  (:mod:`render.layers`: the virtual surface seen in mirrors and through glass).
+  (:mod:`render.truth.layers`: the virtual surface seen in mirrors and through glass).
 * ``ndisp`` (only where the source states one): int, the disparity search range in
   pixels (Middlebury / ETH3D ``calib.txt`` ``ndisp``; ours the sample's ``calib.txt``
   bound ``ceil(max d) + 1``); scaled with the image by a resize. The SGBM baseline

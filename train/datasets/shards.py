@@ -1,6 +1,6 @@
 """Streaming our corpora from tar shards (``format: shards``; the shard set is what
 ``mocha-synth export --layout webdataset`` and ``generate --shards`` write,
-:mod:`render.shards`; docs/training-data.md, "Shards").
+:mod:`render.corpus.shards`; docs/training-data.md, "Shards").
 
 ``root`` is a shard-set folder, or a URL of one that the ``webdataset`` package opens
 (``https://``, ``gs://``, ``hf://``, ``ais://``, ``file://``, ...), or the path / URL of its
@@ -40,7 +40,7 @@ import numpy as np
 import torch.distributed as dist
 from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 
-from render.shards import INDEX, parse_index
+from render.corpus.shards import INDEX, parse_index
 from scenes.errors import SpecError
 from train.datasets.base import Transform
 from train.datasets.ours import DECODED_FILES, LAYER_DECODED, decode_ours

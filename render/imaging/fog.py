@@ -3,7 +3,7 @@ clear render with the exact transmittance of the ground truth.
 
 ``I = J t + A (1 - t)`` per pixel and channel, ``J`` the clear linear radiance (rendered
 without the medium), ``t`` the transmittance ``exp(-density * s)`` of the pixel-centre
-ray (render/truth.py: ``s`` the path length inside the fog ball up to the surface, or to
+ray (render/truth/views.py: ``s`` the path length inside the fog ball up to the surface, or to
 the ball's boundary for sky pixels), ``A`` the airlight. Each view uses its own ``t`` and
 both use the same ``A``, so the pair stays consistent, and nothing in it is random: fog
 adds no Monte Carlo noise. The airlight is ``fog.airlight`` when given; otherwise it is

@@ -22,17 +22,17 @@ from render.io import (
     write_png_u8,
     write_png_u16,
 )
-from render.layers import write_second_layer
 from render.masks import nocc_from_masks
 from render.paths import check_output_folder
 from render.rig import StereoRig
-from render.truth import ViewTruth
+from render.truth.layers import write_second_layer
+from render.truth.views import ViewTruth
 from scenes.errors import SpecError
 from scenes.photos import copy_name, file_sha256
 from scenes.spec import ImageTexture, ObjectSpec, SceneSpec, ShapeSpec, resolve_path
 
 #: The files every sample folder has. Samples rendered since layered ground truth also
-#: have :data:`render.layers.LAYER_FILES` (readers accept samples without them); fog adds
+#: have :data:`render.truth.layers.LAYER_FILES` (readers accept samples without them); fog adds
 #: ``transmittance*.exr``, ``--linear-exr`` ``im*.exr``, inline meshes ``meshes/``.
 SAMPLE_FILES = ("im0.png", "im1.png", "disp0.pfm", "disp1.pfm", "depth0.exr", "depth1.exr",
                 "masks0.png", "masks1.png", "mask0nocc.png", "calib.json", "calib.txt",

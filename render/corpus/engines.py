@@ -1,7 +1,7 @@
 """Corpus generation engines: in-process, a local process pool, or Ray tasks.
 
 A job is one sample: ``Job(index, kind, payload)`` where ``kind`` is ``"family"``
-(payload: family config dict, dataset seed, spp override, image size) or ``"spec"``
+(payload: the typed :class:`FamilyConfig`, dataset seed, spp override) or ``"spec"``
 (payload: a scene dict). Workers build the scene, render it into
 ``samples/NNNNNN`` (atomic folder) and return its manifest entry; only the driver
 appends manifest lines, so the manifest never holds a line for an unfinished sample.
@@ -39,7 +39,8 @@ from multiprocessing import connection, get_context
 from pathlib import Path
 from typing import Any
 
-from render.dataset import Dataset, sample_id
+from render.corpus.dataset import Dataset, sample_id
+from render.names import ENGINES
 from scenes.errors import SpecError
 
 #: Attempts per sample before it is recorded as failed.
@@ -75,11 +76,11 @@ class Job:
 
 def build_spec(job: Job):
     """The SceneSpec (and manifest parameters) of one job."""
-    from scenes.families import FamilyConfig, sample_scene
+    from scenes.families import sample_scene
     from scenes.spec import SceneSpec
 
     if job.kind == "family":
-        cfg = FamilyConfig.model_validate(job.payload["config"])
+        cfg = job.payload["config"]  # a FamilyConfig, validated once by the driver
         spec, params = sample_scene(cfg, job.payload["seed"], job.index)
         extra = {"family": cfg.family, "params": params}
     else:
@@ -93,7 +94,7 @@ def render_job(root: str, job: Job, backend: str = "mitsuba") -> dict[str, Any]:
 
     Exceptions propagate to the driver, which retries or records the failure.
     """
-    from render.api import render_sample
+    from render.pipeline import render_sample
 
     ds = Dataset(Path(root))
     try:
@@ -378,8 +379,8 @@ def run_corpus(root: Path, jobs: list[Job], meta: dict, workers: int = 1,
                backend: str = "mitsuba",
                progress: Callable[[int, int], None] | None = None) -> dict[str, int]:
     """Render every pending job of a dataset; returns done / skipped / failed counts."""
-    if engine not in ("local", "ray"):
-        raise SpecError(f"--engine: unknown engine '{engine}' (local or ray)")
+    if engine not in ENGINES:
+        raise SpecError(f"--engine: unknown engine '{engine}' ({' or '.join(ENGINES)})")
     ds = Dataset(Path(root))
     ds.create(meta)
     clean_stale(ds)

@@ -2,7 +2,7 @@
 
 Geometry: every object becomes a triangle mesh with its ``to_world`` applied to the
 vertices (the Blender object stays at the identity, as Mitsuba's meshes do); primitives
-use :mod:`render.primitive_meshes` (exact for planar ones, 128-segment tessellations of
+use :mod:`render.cycles.primitives` (exact for planar ones, 128-segment tessellations of
 the sphere, cylinder and disk) with Mitsuba's UVs. Blender's world frame is our world
 frame unchanged (only the sky needs an "up", taken from ``spec.world_up``).
 
@@ -43,7 +43,7 @@ Lights:
                  like Mitsuba's one-sided area emitter; visible to the camera and in
                  the Z pass, as in the ground truth
 Fog (``fog.mode: volumetric`` only; composited fog is added to the clear render by
-render/fog.py for both backends): a tessellated ball of ``fog.radius`` around the left
+render/imaging/fog.py for both backends): a tessellated ball of ``fog.radius`` around the left
 camera holding a homogeneous volume with sigma_s = density * albedo and
 sigma_a = density * (1 - albedo).
 """
@@ -52,15 +52,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from render.primitive_meshes import primitive_mesh
+from render.cycles.primitives import primitive_mesh
 from render.rig import StereoRig
+from render.sample_assets import SampleAssets
 from scenes.errors import SpecError
-from scenes.meshes import box_projected, load_mesh
 from scenes.placement import facing_camera
 from scenes.spec import (
     AreaLight,
@@ -72,7 +71,6 @@ from scenes.spec import (
     SpotLight,
     SunSkyLight,
 )
-from scenes.textures import texture_image
 
 #: OpenCV camera axes -> Blender camera axes (x right, y up, looking down -z).
 CV_TO_BLENDER = np.diag([1.0, -1.0, -1.0, 1.0])
@@ -125,31 +123,24 @@ def _mesh_object(bpy, scene, name: str, vertices: np.ndarray, faces: np.ndarray,
     return obj
 
 
-def _object_geometry(obj: ObjectSpec, base_dir: Path | None, field: str):
-    """World-space (vertices, faces, uv or None, normals or None) of one spec object; the
-    uv already times the material's ``texture_repeat`` (the image node wraps), as
-    Mitsuba's bitmap ``to_uv`` scale does."""
-    vertices, faces, uv, normals = _geometry(obj, base_dir, field)
+def _object_geometry(obj: ObjectSpec, assets: SampleAssets, field: str):
+    """World-space (vertices, faces, uv or None, normals or None) of one spec object
+    (``field`` names it, e.g. ``objects[3]``); the uv already times the material's
+    ``texture_repeat`` (the image node wraps), as Mitsuba's bitmap ``to_uv`` scale does."""
+    m = np.asarray(obj.to_world, float)
+    normals = None
+    if obj.shape.type == "mesh":
+        tri = assets.mesh(obj, field)
+        vertices, faces, uv = tri.transformed(m), tri.faces, tri.uv
+    else:
+        prim = primitive_mesh(obj.shape.type)
+        vertices, faces, uv = prim.transformed(m), prim.faces, prim.uv
+        if prim.normals is not None:  # normals transform with the inverse transpose
+            normals = prim.normals @ np.linalg.inv(m[:3, :3])
+            normals /= np.linalg.norm(normals, axis=1, keepdims=True)
     if uv is not None and obj.material.repeat_uv != (1.0, 1.0):
         uv = uv * np.asarray(obj.material.repeat_uv)
     return vertices, faces, uv, normals
-
-
-def _geometry(obj: ObjectSpec, base_dir: Path | None, field: str):
-    """:func:`_object_geometry` before the texture repeat."""
-    m = np.asarray(obj.to_world, float)
-    if obj.shape.type == "mesh":
-        tri = load_mesh(obj.shape, base_dir, field=f"{field}.shape")
-        if obj.material.texture is not None:
-            tri = box_projected(tri)
-        return tri.transformed(m), tri.faces, tri.uv, None
-    prim = primitive_mesh(obj.shape.type)
-    vertices = prim.transformed(m)
-    normals = None
-    if prim.normals is not None:  # normals transform with the inverse transpose
-        normals = prim.normals @ np.linalg.inv(m[:3, :3])
-        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    return vertices, prim.faces, prim.uv, normals
 
 
 # ------------------------------------------------------------------------- materials
@@ -205,16 +196,16 @@ def _texture_node(bpy, nodes, image: np.ndarray, name: str):
     return node
 
 
-def material(bpy, m: MaterialSpec, name: str, base_dir: Path | None = None,
+def material(bpy, m: MaterialSpec, name: str, assets: SampleAssets,
              field: str = "material"):
     """The Blender material of the shared material model (see the module docstring);
-    ``base_dir`` resolves a relative image texture path, ``field`` names ``m`` in errors."""
+    ``assets`` makes its texture image, ``field`` names ``m`` in errors."""
     mat, nodes, links, out = _new_material(bpy, name)
     if m.transmission > 0.0 and m.thin:
         links.new(_thin_pane(nodes, links, m.ior), out.inputs["Surface"])
         return mat
     bsdf = nodes.new("ShaderNodeBsdfPrincipled")
-    tex = texture_image(m, base_dir, field)
+    tex = assets.texture(m, field)
     if tex is None:
         bsdf.inputs["Base Color"].default_value = (*_rgb(m.base_color), 1.0)
     else:
@@ -273,7 +264,7 @@ def _equirect_directions(width: int, height: int) -> np.ndarray:
 
 def _emitter_radiance(entry: dict, directions: np.ndarray) -> np.ndarray:
     """(N, 3) radiance of a Mitsuba environment emitter seen along world ``directions``."""
-    from render.mitsuba_env import is_vectorised, mitsuba
+    from render.mitsuba.env import is_vectorised, mitsuba
 
     mi = mitsuba()
     emitter = mi.load_dict(entry)
@@ -300,7 +291,7 @@ def sunsky_parts(spec: SceneSpec, index: int) -> tuple[np.ndarray, np.ndarray, n
     (W/m^2/sr, Cycles' layout), the unit direction towards the sun, the sun's RGB
     irradiance on a surface facing it (W/m^2), and its angular diameter in radians.
     """
-    from render.mitsuba_scene import light_entries
+    from render.mitsuba.scene import light_entries
 
     light = spec.lights[index]
     entry = light_entries(spec)[f"l{index}"]
@@ -408,17 +399,18 @@ def _camera(bpy, scene, rig: StereoRig, view: int):
     return obj
 
 
-def build_scene(bpy, spec: SceneSpec, rig: StereoRig, base_dir: Path | None) -> BlenderScene:
-    """Fill the (freshly reset) Blender session's scene with ``spec``."""
+def build_scene(bpy, spec: SceneSpec, rig: StereoRig, assets: SampleAssets) -> BlenderScene:
+    """Fill the (freshly reset) Blender session's scene with ``spec`` (its textures and
+    meshes from ``assets``)."""
     if not math.isclose(rig.fx, rig.fy, rel_tol=1e-9):
         raise SpecError(f"rig.fy: the Cycles backend renders square pixels only "
                         f"(fx={rig.fx}, fy={rig.fy})")
     scene = bpy.context.scene
     objects = []
     for i, obj in enumerate(spec.objects):
-        vertices, faces, uv, normals = _object_geometry(obj, base_dir, f"objects[{i}]")
+        vertices, faces, uv, normals = _object_geometry(obj, assets, f"objects[{i}]")
         b = _mesh_object(bpy, scene, f"o{i}", vertices, faces, uv, normals)
-        b.data.materials.append(material(bpy, obj.material, f"o{i}", base_dir,
+        b.data.materials.append(material(bpy, obj.material, f"o{i}", assets,
                                          f"objects[{i}].material"))
         objects.append((b, obj))
     _world(bpy, scene, spec)

@@ -39,17 +39,17 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from render.check import SampleCheck, check_contents
-from render.dataset import Dataset, sample_id, sha256, write_json_atomic
+from render.corpus.check import SampleCheck, check_contents
+from render.corpus.dataset import Dataset, sample_id, sha256, write_json_atomic
 from render.paths import check_output_folder
-from render.sample import SAMPLE_FILES
+from render.sample_folder import SAMPLE_FILES
 from scenes.errors import SpecError
 
 INDEX = "index.json"
 FORMAT = "webdataset"
 FORMAT_VERSION = 1
 DEFAULT_SHARD_SIZE = 100
-#: Fields every sample of a shard has (:data:`render.sample.SAMPLE_FILES`).
+#: Fields every sample of a shard has (:data:`render.sample_folder.SAMPLE_FILES`).
 REQUIRED_FIELDS = SAMPLE_FILES
 
 
@@ -126,7 +126,7 @@ def _shard_size(shard_size: int | None) -> int:
 
 def export_shards(root: Path, out: Path, shard_size: int | None = None) -> int:
     """Every ``ok`` sample of dataset ``root`` into the shard set ``out`` (an existing,
-    empty folder: :func:`render.export.export_dataset` renames it into place), in runs
+    empty folder: :func:`render.corpus.export.export_dataset` renames it into place), in runs
     of ``shard_size`` (default :data:`DEFAULT_SHARD_SIZE`); the index is written last.
     Returns the number of samples."""
     shard_size = _shard_size(shard_size)
@@ -277,7 +277,7 @@ def _members(path: Path) -> list[tuple[str, str, bytes | None]]:
 
 def check_shard(root: Path, entry: dict) -> SampleCheck:
     """Hash, count and keys of one shard against its index entry, and the first sample
-    decoded and checked like a sample folder (:func:`render.check.check_contents`)."""
+    decoded and checked like a sample folder (:func:`render.corpus.check.check_contents`)."""
     res = SampleCheck(entry["name"], [])
     path = Path(root) / entry["name"]
     if not path.is_file():

@@ -13,18 +13,16 @@ the film, positive = towards the image's left/top) gives cx, cy:
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from render.mitsuba_env import mitsuba
+from render.mitsuba.env import mitsuba
 from render.rig import StereoRig
+from render.sample_assets import SampleAssets
 from scenes.errors import SpecError
-from scenes.meshes import box_projected, load_mesh
 from scenes.placement import facing_camera
 from scenes.spec import (
     AreaLight,
@@ -36,7 +34,6 @@ from scenes.spec import (
     SpotLight,
     SunSkyLight,
 )
-from scenes.textures import texture_image
 
 #: OpenCV camera axes -> Mitsuba camera axes.
 CV_TO_MITSUBA = np.diag([-1.0, -1.0, 1.0, 1.0])
@@ -75,25 +72,24 @@ def sensor_dict(rig: StereoRig, view: int, spp: int) -> dict:
     }
 
 
-def bsdf_dict(m: MaterialSpec, bitmaps: dict | None = None, base_dir: Path | None = None,
+def bsdf_dict(m: MaterialSpec, assets: SampleAssets, bitmaps: dict | None = None,
               field: str = "material") -> dict:
-    """Mitsuba ``principled`` BSDF for the shared material model (``base_dir`` resolves a
-    relative image texture path, ``field`` names ``m`` in errors).
+    """Mitsuba ``principled`` BSDF for the shared material model (``assets`` makes its
+    texture image, ``field`` names ``m`` in errors).
 
     Opaque materials are two-sided (as in Blender), so a rectangle renders the same
     whichever way its normal points; transmissive ones stay one-sided for refraction.
     Thin transmissive materials (window panes) map to ``thindielectric``, which has no
     roughness or tint: light passes undeflected, reflected by Fresnel at ``ior``.
-    ``bitmaps`` (texture and base colour as JSON -> ``mi.Bitmap``) shares one bitmap
-    between the objects of a scene that have the same texture (whatever their
-    ``texture_repeat``, which is the lookup's ``to_uv`` scale).
+    ``bitmaps`` (:meth:`SampleAssets.texture_key` -> ``mi.Bitmap``) shares one bitmap
+    between the objects and the scenes of a sample that have the same texture (whatever
+    their ``texture_repeat``, which is the lookup's ``to_uv`` scale).
     """
     mi = mitsuba()
     bitmaps = {} if bitmaps is None else bitmaps
-    key = None if m.texture is None else json.dumps([m.texture.model_dump(mode="json"),
-                                                      m.base_color])
+    key = assets.texture_key(m)
     if key is not None and key not in bitmaps:
-        bitmaps[key] = mi.Bitmap(texture_image(m, base_dir, field))
+        bitmaps[key] = mi.Bitmap(assets.texture(m, field))
     base = (_spectrum(m.base_color) if key is None else
             {"type": "bitmap", "bitmap": bitmaps[key], "raw": True, "filter_type": "bilinear",
              "wrap_mode": "repeat"})
@@ -118,26 +114,30 @@ def bsdf_dict(m: MaterialSpec, bitmaps: dict | None = None, base_dir: Path | Non
     return {"type": "twosided", "bsdf": out}  # opaque surfaces look the same from behind
 
 
-def shape_value(obj: ObjectSpec, base_dir: Path | None, field: str,
-                bitmaps: dict | None = None):
+#: The BSDF of every surface of a geometry-only scene (the ground truth reads no BSDF).
+GEOMETRY_BSDF = {"type": "diffuse"}
+
+
+def shape_value(obj: ObjectSpec, assets: SampleAssets, field: str,
+                bitmaps: dict | None = None, geometry_only: bool = False):
     """Mitsuba shape (dict or built mesh) for one object, BSDF attached (``bitmaps``: see
-    :func:`bsdf_dict`)."""
+    :func:`bsdf_dict`; ``geometry_only``: :data:`GEOMETRY_BSDF`, no texture made)."""
     mi = mitsuba()
-    bsdf = bsdf_dict(obj.material, bitmaps, base_dir, f"{field}.material")
+    bsdf = (GEOMETRY_BSDF if geometry_only else
+            bsdf_dict(obj.material, assets, bitmaps, f"{field}.material"))
     if obj.shape.type != "mesh":
         return {"type": obj.shape.type, "to_world": _transform(obj.to_world), "bsdf": bsdf}
-    tri = load_mesh(obj.shape, base_dir, field=f"{field}.shape")
-    if obj.material.texture is not None:
-        tri = box_projected(tri)
+    tri = assets.mesh(obj, field)
     props = mi.Properties()
     props["bsdf"] = mi.load_dict(bsdf)
+    has_uv = tri.uv is not None and not geometry_only
     mesh = mi.Mesh(obj.name, len(tri.vertices), len(tri.faces), props=props,
-                   has_vertex_normals=False, has_vertex_texcoords=tri.uv is not None)
+                   has_vertex_normals=False, has_vertex_texcoords=has_uv)
     params = mi.traverse(mesh)
     params["vertex_positions"] = mi.Float(
         tri.transformed(np.asarray(obj.to_world)).astype(np.float32).ravel())
     params["faces"] = mi.UInt32(tri.faces.astype(np.uint32).ravel())
-    if tri.uv is not None:
+    if has_uv:
         params["vertex_texcoords"] = mi.Float(tri.uv.astype(np.float32).ravel())
     params.update()
     return mesh
@@ -216,23 +216,29 @@ def surface_keys(spec: SceneSpec) -> SurfaceKeys:
 
 def fog_medium(spec: SceneSpec):
     """The homogeneous Mitsuba medium of ``spec.fog`` (None without fog, and for
-    ``fog.mode: composite``, whose fog render/fog.py adds to the clear render)."""
+    ``fog.mode: composite``, whose fog render/imaging/fog.py adds to the clear render)."""
     if spec.fog is None or spec.fog.mode != "volumetric":
         return None
     return mitsuba().load_dict({"type": "homogeneous", "sigma_t": spec.fog.density,
                                 "albedo": _spectrum(spec.fog.albedo)})
 
 
-def build_scene(spec: SceneSpec, rig: StereoRig, base_dir: Path | None,
+def build_scene(spec: SceneSpec, rig: StereoRig, assets: SampleAssets,
                 include: Callable[[ObjectSpec], bool], sensors: tuple[int, ...] = (),
-                lights: bool = True):
+                lights: bool = True, bitmaps: dict | None = None,
+                geometry_only: bool = False):
     """Load a Mitsuba scene with the objects for which ``include(obj)`` is true.
 
     Args:
+        assets: the sample's textures and meshes (made once for all of its scenes).
         sensors: views whose cameras are added (in this order: ``mi.render(sensor=k)``
             renders ``sensors[k]``), with the path integrator (volpath with fog) and,
             with fog, the fog ball; empty for a ground-truth-only scene.
         lights: add emitters (area lights are surfaces: the ground truth needs them).
+        bitmaps: texture bitmaps shared with the sample's other scenes (:func:`bsdf_dict`).
+        geometry_only: what ray casting needs and nothing else: every surface with
+            :data:`GEOMETRY_BSDF` (no textures, no UVs) and, of the lights, only the area
+            lights' rectangles (still emitting: they are surfaces of the ground truth).
     """
     mi = mitsuba()
     scene: dict = {"type": "scene"}
@@ -248,12 +254,14 @@ def build_scene(spec: SceneSpec, rig: StereoRig, base_dir: Path | None,
             scene["fog"] = {"type": "sphere", "center": rig.to_world[:3, 3].tolist(),
                             "radius": spec.fog.radius, "bsdf": {"type": "null"},
                             "interior": medium}
-    bitmaps: dict = {}  # objects with the same texture share its bitmap
+    bitmaps = {} if bitmaps is None else bitmaps  # objects with one texture share its bitmap
     for i, obj in enumerate(spec.objects):
         if include(obj):
-            scene[f"o{i}"] = shape_value(obj, base_dir, f"objects[{i}]", bitmaps)
+            scene[f"o{i}"] = shape_value(obj, assets, f"objects[{i}]", bitmaps, geometry_only)
     if lights:
-        scene.update(light_entries(spec))
+        entries = light_entries(spec)
+        scene.update({k: v for k, v in entries.items()
+                      if not geometry_only or k.startswith("a")})
     try:
         # optimize=False: Mitsuba would otherwise merge meshes that share a material into
         # one shape, and the ground truth needs one shape per object (instance ids).

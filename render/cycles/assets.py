@@ -12,7 +12,7 @@ importer turns the file's y-up frame into z-up; that is undone, so ``.glb`` vert
 in the file's own coordinates, as ``scenes.meshes.load_mesh`` (trimesh) reads them.
 Place the objects with their ``to_world``. Python scripts inside ``.blend`` files do not
 run (Blender's default). Importing resets the process's Blender session, so a
-:class:`render.cycles_backend.CyclesRenderer` rebuilds its scene at its next render.
+:class:`render.cycles.renderer.CyclesRenderer` rebuilds its scene at its next render.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render.bpy_env import fresh_session, quiet
+from render.cycles.session import fresh_session, quiet
 from scenes.errors import SpecError
 from scenes.spec import MaterialSpec, ObjectSpec, ShapeSpec
 

@@ -4,7 +4,7 @@
 its ``RT`` filter in HDR mode at ``high`` quality, guided by the first-hit albedo and
 shading normal of the same pixels (Mitsuba's ``aov`` integrator, rendered with the same
 sensor, box pixel filter, spp and seed as the radiance: see
-:meth:`render.mitsuba_backend.MitsubaRenderer.render_aovs`). The auxiliary images are
+:meth:`render.mitsuba.renderer.MitsubaRenderer.render_aovs`). The auxiliary images are
 treated as noisy (OIDN prefilters them), since at low spp their edges are.
 
 Each view is denoised alone, with its own AOVs and the same settings; the result is a

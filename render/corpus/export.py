@@ -27,10 +27,10 @@ loaders of RAFT-Stereo, IGEV-Stereo and torchvision). Sample ``NNNNNN`` keeps it
   (in real KITTI 2015 ``_1`` is the second frame's disparity in the left view).
 
 * ``webdataset``: tar shards of ``shard_size`` samples and ``index.json`` (every file of
-  each sample unchanged; :mod:`render.shards`), streamed by ``format: shards``
+  each sample unchanged; :mod:`render.corpus.shards`), streamed by ``format: shards``
   (:mod:`train.datasets.shards`).
 
-Layer 2 (``disp{0,1}_layer2.pfm``, :mod:`render.layers`), where a sample has it, goes
+Layer 2 (``disp{0,1}_layer2.pfm``, :mod:`render.truth.layers`), where a sample has it, goes
 beside layer 1 in each layout's own convention, in places the published loaders do not
 look: ``disparity_layer2/<split>/A/NNNNNN/{left,right}/0000.pfm`` (``inf`` where invalid),
 ``trainingF/NNNNNN/disp0GT_layer2.pfm`` (``inf`` where invalid) and
@@ -50,15 +50,15 @@ from pathlib import Path
 
 import numpy as np
 
-from render.dataset import Dataset
+from render.corpus.dataset import Dataset
+from render.corpus.shards import export_shards
 from render.io import read_pfm, read_png, write_kitti_disparity, write_pfm
-from render.layers import layer_files, read_second_layer
 from render.masks import Mask, has
+from render.names import LAYOUTS
 from render.paths import check_output_folder
-from render.shards import export_shards
+from render.truth.layers import layer_files, read_second_layer
 from scenes.errors import SpecError
 
-LAYOUTS = ("sceneflow", "middlebury", "kitti", "webdataset")
 PER_SAMPLE = ("sceneflow", "middlebury", "kitti")  # layouts written sample by sample
 DEFAULT_TEST_FRACTION = 0.1
 KITTI_MAX_DISPARITY = 255.99
@@ -158,7 +158,7 @@ def export_dataset(root: Path, layout: str, out: Path,
 
     ``test_fraction``: the share of samples in SceneFlow's ``TEST`` split (``sceneflow``
     only, module docstring). ``shard_size``: samples per shard (``webdataset`` only;
-    default :data:`render.shards.DEFAULT_SHARD_SIZE`).
+    default :data:`render.corpus.shards.DEFAULT_SHARD_SIZE`).
     """
     check_output_folder(out, exists_hint="")
     if layout not in LAYOUTS:

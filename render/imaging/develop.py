@@ -1,8 +1,8 @@
 """From the renderer's linear radiance of both views to the two 8-bit camera images.
 
-Per pair, in this order: fog compositing (``fog.mode: composite``, render/fog.py, with
-each view's exact transmittance) -> metered exposure (render/exposure.py, one per pair)
--> sensor model per view (render/sensor.py: white balance, vignetting, shot and read
+Per pair, in this order: fog compositing (``fog.mode: composite``, render/imaging/fog.py, with
+each view's exact transmittance) -> metered exposure (render/imaging/exposure.py, one per pair)
+-> sensor model per view (render/imaging/sensor.py: white balance, vignetting, shot and read
 noise, sRGB, JPEG), its noise from ``default_rng([render.seed, view, 0x5E])``. Ground
 truth is only read (transmittance, sky mask), never changed.
 """
@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from render.exposure import pair_exposure
-from render.fog import airlight, composite_fog
+from render.imaging.exposure import pair_exposure
+from render.imaging.fog import airlight, composite_fog
+from render.imaging.sensor import apply_sensor
 from render.masks import Mask, has
 from render.rig import StereoRig
-from render.sensor import apply_sensor
-from render.truth import ViewTruth
+from render.truth.views import ViewTruth
 from scenes.spec import SceneSpec
 
 

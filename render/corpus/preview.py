@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from render.dataset import Dataset
+from render.corpus.dataset import Dataset
 from render.io import read_pfm, read_png
 from render.masks import Mask, has
 from scenes.errors import SpecError

@@ -1,14 +1,14 @@
 """The Cycles backend (Blender's bpy, in-process): SceneSpec -> left/right images + Z pass.
 
-``CyclesRenderer(spec).render_view(view, spp)`` is a drop-in for
-:class:`render.mitsuba_backend.MitsubaRenderer` (same linear RGB radiance); ground truth
-still comes from the exact ray caster (``MitsubaRenderer(spec).truth(view)``). The scene
-mapping is in :mod:`render.cycles_scene`.
+``CyclesRenderer(spec).render_view(view, spp)`` implements
+:class:`render.backends.ImageBackend` as :class:`render.mitsuba.renderer.MitsubaRenderer`
+does (same linear RGB radiance); ground truth still comes from the exact ray caster
+(:func:`render.pipeline.ground_truth`). The scene mapping is in :mod:`render.cycles.scene`.
 
 Render settings: CPU, ``spp`` samples without adaptive sampling, clamping or glossy
 filtering, and without denoising unless ``render.denoise`` is ``oidn``: then Cycles' own
 OpenImageDenoise (CPU, albedo and normal guides, accurate prefilter, high quality) denoises
-each view's Combined pass, as :func:`render.denoise.denoise` does for Mitsuba (not for the
+each view's Combined pass, as :func:`render.imaging.denoise.denoise` does for Mitsuba (not for the
 depth render); seed ``2 * render.seed + view`` (as Mitsuba, modulo 2^31 - 1); a one-pixel
 box pixel filter; path length: Mitsuba's ``max_depth`` counts the camera segment and the light
 segment, Cycles' ``max_bounces`` counts neither, so ``max_bounces = max_depth - 2``
@@ -26,7 +26,7 @@ within 2-7 %, Cycles darker on rough diffuse surfaces (Blender's Principled diff
 Lambertian, Mitsuba's principled adds Disney's retro-reflection); the Z pass within
 3e-4 relative of the exact depth off edges.
 
-Blender is one session per process (:mod:`render.bpy_env`): a renderer rebuilds its
+Blender is one session per process (:mod:`render.cycles.session`): a renderer rebuilds its
 scene whenever someone else (another renderer, an asset import) used the session.
 """
 
@@ -37,10 +37,11 @@ from pathlib import Path
 
 import numpy as np
 
-from render.bpy_env import blender, fresh_session, owns, quiet
-from render.cycles_scene import CLIP_END, BlenderScene, build_scene
+from render.cycles.scene import CLIP_END, BlenderScene, build_scene
+from render.cycles.session import blender, fresh_session, owns, quiet
 from render.io import read_exr
 from render.rig import StereoRig
+from render.sample_assets import SampleAssets
 from scenes.spec import SceneSpec
 
 #: The narrowest pixel filter Cycles accepts (pixels): depth rays at the pixel centre.
@@ -51,9 +52,10 @@ _LAYER = "ViewLayer"
 class CyclesRenderer:
     """Renders the views of one SceneSpec with Cycles (the Blender scene built on demand)."""
 
-    def __init__(self, spec: SceneSpec, base_dir: Path | None = None):
+    def __init__(self, spec: SceneSpec, base_dir: Path | None = None,
+                 assets: SampleAssets | None = None):
         self.spec = spec
-        self.base_dir = base_dir
+        self.assets = SampleAssets(base_dir) if assets is None else assets
         self.rig = StereoRig.from_spec(spec.rig)
         self._token = object()
         self._built: BlenderScene | None = None
@@ -62,7 +64,7 @@ class CyclesRenderer:
     def _scene(self) -> BlenderScene:
         if self._built is None or not owns(self._token):
             bpy = fresh_session(self._token)
-            self._built = build_scene(bpy, self.spec, self.rig, self.base_dir)
+            self._built = build_scene(bpy, self.spec, self.rig, self.assets)
             self._configure(self._built.scene)
         return self._built
 

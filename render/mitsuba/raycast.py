@@ -1,4 +1,5 @@
-"""Exact ray casting against a Mitsuba scene: first hit distance, surface index, normal.
+"""Exact ray casting against a Mitsuba scene: first hit distance, surface index, normal
+(the :class:`render.truth.caster.RayCaster` of the pipeline).
 
 Rays come in as float64 numpy arrays; Mitsuba traces in float32 (its RGB variants),
 which keeps depth to ~1e-7 relative. JIT variants trace in chunks of
@@ -7,33 +8,17 @@ which keeps depth to ~1e-7 relative. JIT variants trace in chunks of
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from render.mitsuba_env import is_vectorised, mitsuba
-from render.mitsuba_scene import SurfaceKeys
+from render.mitsuba.env import is_vectorised, mitsuba
+from render.mitsuba.scene import SurfaceKeys
+from render.truth.caster import Hits
 
 #: Rays per JIT launch (bounds memory at ~100 bytes a ray).
 CHUNK = 1 << 21
 
 
-@dataclass(frozen=True)
-class Hits:
-    """First hits of N rays.
-
-    Attributes:
-        t: (N,) float64 distance along the unit direction in metres, +inf for no hit.
-        index: (N,) int32 surface index (objects, then area lights), -1 for no hit.
-        normal: (N, 3) float64 unit geometric normal in world space, 0 for no hit.
-    """
-
-    t: np.ndarray
-    index: np.ndarray
-    normal: np.ndarray
-
-
-class RayCaster:
+class MitsubaCaster:
     """Casts rays against one loaded Mitsuba scene."""
 
     def __init__(self, scene, keys: SurfaceKeys):

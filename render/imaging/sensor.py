@@ -1,7 +1,7 @@
 """Sensor model: linear radiance of one view -> 8-bit sRGB image as a camera records it.
 
 Order of operations (per view, deterministic from an explicit generator):
-exposure (x 2**(ev + bias), or the pair's metered exposure of render/exposure.py) and
+exposure (x 2**(ev + bias), or the pair's metered exposure of render/imaging/exposure.py) and
 white balance -> vignetting ((1 - v) + v cos^4 of the pixel's off-axis angle, from K)
 -> shot noise (Poisson in photo-electrons, ``full_well`` at 1.0) -> gain -> read noise
 (Gaussian, linear units) -> clip to [0, 1] -> sRGB encoding and 8-bit rounding ->
@@ -32,7 +32,7 @@ def vignetting_factor(k: np.ndarray, width: int, height: int, strength: float) -
 def apply_sensor(linear: np.ndarray, sensor: SensorSpec, k: np.ndarray,
                  rng: np.random.Generator, exposure: float | None = None) -> np.ndarray:
     """(H, W, 3) linear radiance -> (H, W, 3) uint8 sRGB through ``sensor``; ``exposure``
-    (linear multiplier, :func:`render.exposure.pair_exposure`) replaces
+    (linear multiplier, :func:`render.imaging.exposure.pair_exposure`) replaces
     ``2**(exposure_ev + exposure_bias_ev)`` when given."""
     h, w = linear.shape[:2]
     if exposure is None:

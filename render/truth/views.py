@@ -10,12 +10,13 @@ material classes and the uint16 mask bitfield:
   behind it); OCCLUDED where a ray from the other camera's centre to that point hits
   something first (by more than :data:`OCCLUSION_TOLERANCE` of the distance).
 * EDGE where the 4x4 sub-pixel rays of the pixel (at (k + 0.5) / 4) see disparities
-  spread by more than :data:`EDGE_SPREAD_PX`; a no-hit sub-ray counts as disparity 0.
+  spread by more than 1 px; a no-hit sub-ray counts as disparity 0
+  (:mod:`render.truth.edges`: cast for candidate pixels only, or for all as reference).
 * SPECULAR / TRANSPARENT / TEXTURELESS from the hit surface's material, THIN from its
   ``thin`` tag, PARTICLE where a ``particle``-tagged object lies in front of the
   surface (particles never change depth or disparity).
 * Layer 2 on SPECULAR and TRANSPARENT pixels: the virtual surface seen in the mirror or
-  through the glass (:mod:`render.layers`).
+  through the glass (:mod:`render.truth.layers`).
 * With fog: the transmittance exp(-density * s) along the pixel-centre ray, s the ray
   length inside the fog ball up to the surface (exact for a homogeneous medium), and
   LOW_VISIBILITY where it is below :data:`LOW_VISIBILITY_TRANSMITTANCE` (sky included).
@@ -27,19 +28,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from render.layers import SecondLayer, SurfaceOptics, second_layer
 from render.masks import Mask
-from render.raycast import Hits, RayCaster
 from render.rig import StereoRig
+from render.truth.caster import Hits, RayCaster
+from render.truth.edges import RiskyGeometry, edge_mask, exhaustive_edge_mask
+from render.truth.layers import SecondLayer, SurfaceOptics, second_layer
 from scenes.materials import MaterialClass, is_textureless, material_class
 from scenes.spec import FogSpec, SceneSpec
 
 #: Relative distance below which a hit in front of the target point counts as occluding.
 OCCLUSION_TOLERANCE = 1e-4
-#: Disparity spread (pixels) among a pixel's sub-pixel rays that marks it EDGE.
-EDGE_SPREAD_PX = 1.0
-#: Sub-pixel rays per axis for the EDGE test.
-EDGE_SUBSAMPLES = 4
 #: Fog transmittance below which a pixel gets LOW_VISIBILITY.
 LOW_VISIBILITY_TRANSMITTANCE = 0.25
 
@@ -56,7 +54,7 @@ class ViewTruth:
         material: uint32 :class:`MaterialClass`.
         masks: uint16 :class:`Mask` bitfield.
         transmittance: float32 fog transmittance in [0, 1], or None without fog.
-        layer2: the second layer on SPECULAR / TRANSPARENT pixels (:mod:`render.layers`).
+        layer2: the second layer on SPECULAR / TRANSPARENT pixels (:mod:`render.truth.layers`).
     """
 
     depth: np.ndarray
@@ -121,20 +119,6 @@ def pixel_rays(rig: StereoRig, view: int, du: float = 0.5, dv: float = 0.5
     return c2w[:3, 3].copy(), (cam / norm[:, None]) @ c2w[:3, :3].T, 1.0 / norm
 
 
-def _edge_mask(caster: RayCaster, rig: StereoRig, view: int) -> np.ndarray:
-    """(H*W,) bool: sub-pixel disparities spread by more than EDGE_SPREAD_PX."""
-    lo = np.full(rig.width * rig.height, np.inf)
-    hi = np.full(rig.width * rig.height, -np.inf)
-    offsets = (np.arange(EDGE_SUBSAMPLES) + 0.5) / EDGE_SUBSAMPLES
-    for dv in offsets:
-        for du in offsets:
-            origin, dirs, z_per_t = pixel_rays(rig, view, du, dv)
-            d = rig.disparity_from_depth(caster.distances(origin, dirs) * z_per_t)
-            np.minimum(lo, d, out=lo)
-            np.maximum(hi, d, out=hi)
-    return hi - lo > EDGE_SPREAD_PX
-
-
 def project(rig: StereoRig, view: int, points: np.ndarray
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(N,) camera-z depth and continuous pixel coordinates u, v of world ``points``
@@ -178,8 +162,14 @@ def fog_transmittance(fog: FogSpec, centre: np.ndarray, origin: np.ndarray, dirs
 
 
 def view_truth(caster: RayCaster, rig: StereoRig, view: int, table: SurfaceTable,
-               particles: RayCaster | None = None, fog: FogSpec | None = None) -> ViewTruth:
-    """Ground truth of one view (0 = left, 1 = right)."""
+               particles: RayCaster | None = None, fog: FogSpec | None = None,
+               risky: RiskyGeometry | None = None) -> ViewTruth:
+    """Ground truth of one view (0 = left, 1 = right).
+
+    ``risky``, the scene's thin and small pieces, selects the adaptive EDGE test
+    (:func:`render.truth.edges.edge_mask`); None casts every pixel's sub-pixel rays (the
+    reference, :func:`render.truth.edges.exhaustive_edge_mask`), with the same result.
+    """
     h, w = rig.height, rig.width
     origin, dirs, z_per_t = pixel_rays(rig, view)
     hits: Hits = caster.cast(origin, dirs)
@@ -202,7 +192,11 @@ def view_truth(caster: RayCaster, rig: StereoRig, view: int, table: SurfaceTable
     sub[out_of_view] |= Mask.OUT_OF_VIEW
     sub[occluded] |= Mask.OCCLUDED
     masks[hit] = sub
-    masks[_edge_mask(caster, rig, view)] |= Mask.EDGE
+    if risky is None:
+        edge = exhaustive_edge_mask(caster, rig, view)
+    else:
+        edge = edge_mask(caster, rig, view, disparity, instance, risky)
+    masks[edge] |= Mask.EDGE
     if particles is not None:
         masks[particles.distances(origin, dirs) < hits.t] |= Mask.PARTICLE
     transmittance = None

@@ -1,6 +1,6 @@
 """Layered ground truth: the virtual surface a matcher sees in mirrors and through glass.
 
-Layer 1 is the ground truth of :mod:`render.truth`: the first surface along each pixel-
+Layer 1 is the ground truth of :mod:`render.truth.views`: the first surface along each pixel-
 centre ray. Where that surface is SPECULAR or TRANSPARENT (material classes of
 :mod:`scenes.materials`) the image shows another surface, seen by way of it. Layer 2 is
 that surface, along one ideal path from the first hit (roughness taken as 0):
@@ -39,7 +39,7 @@ dielectric's unpolarised Fresnel reflectance (:func:`fresnel_dielectric`):
   ``transmission * (1 - metallic) * (1 - F(c_k, eta_k))``; 0 at total internal reflection.
 
 Only SPECULAR and TRANSPARENT pixels cast second rays (one ray each, two for solid
-dielectrics), vectorised through :class:`render.raycast.RayCaster`.
+dielectrics), vectorised through :class:`render.truth.caster.RayCaster`.
 
 Files (docs/architecture.md, "Sample folder"): ``disp{v}_layer2.pfm`` (float32 pixels,
 0 where layer 2 is invalid) and ``layer2_weight{v}.exr`` (``W`` float32 in [0, 1],
@@ -55,8 +55,8 @@ from pathlib import Path
 import numpy as np
 
 from render.io import decode_exr, decode_pfm, write_exr, write_pfm
-from render.raycast import Hits, RayCaster
 from render.rig import StereoRig
+from render.truth.caster import Hits, RayCaster
 from scenes.errors import SpecError
 from scenes.materials import MaterialClass, material_class
 from scenes.spec import MaterialSpec
@@ -227,7 +227,7 @@ class _Path:
 def second_layer(caster: RayCaster, rig: StereoRig, optics: SurfaceOptics,
                  origin: np.ndarray, dirs: np.ndarray, z_per_t: np.ndarray, hits: Hits
                  ) -> SecondLayer:
-    """Layer 2 of one view from its primary rays (:func:`render.truth.pixel_rays`) and
+    """Layer 2 of one view from its primary rays (:func:`render.truth.views.pixel_rays`) and
     their first hits: ``origin`` (3,), ``dirs`` (H*W, 3) unit, ``z_per_t`` (H*W,),
     ``hits`` of ``dirs``. Arrays come back (H, W)."""
     h, w = rig.height, rig.width

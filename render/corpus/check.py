@@ -18,7 +18,7 @@ sizes of ``calib.json``; and two ground-truth QA measures:
   (``flow0.pfm``) is warped through its true correspondence (x + dx, y + dy) instead,
   on the pixels where that is valid.
 
-Layer-2 files (:data:`render.layers.LAYER_FILES`) are optional (samples rendered before
+Layer-2 files (:data:`render.truth.layers.LAYER_FILES`) are optional (samples rendered before
 layered ground truth have none); where a sample has them it must have all four, each
 the size of ``calib.json``, with weights in [0, 1], weights and valid pixels only on
 SPECULAR or TRANSPARENT pixels of that view's masks, and disparity 0 where invalid.
@@ -33,10 +33,10 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from render.dataset import Dataset, sha256
+from render.corpus.dataset import Dataset, sha256
 from render.io import read_exr, read_pfm, read_png
-from render.layers import LAYER_FILES, layer_files, read_second_layer
 from render.masks import Mask
+from render.truth.layers import LAYER_FILES, layer_files, read_second_layer
 from scenes.errors import SpecError
 from scenes.materials import MaterialClass
 

@@ -1,0 +1,84 @@
+"""One sample, end to end: images from a backend, exact ground truth, development, files.
+
+The corpus engines (:mod:`render.corpus.engines`) and the ``render`` command call
+:func:`render_sample`; it imports nothing of them.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from render.backends import image_backend
+from render.imaging.develop import develop
+from render.mitsuba.env import choose_variant
+from render.mitsuba.geometry import mitsuba_ground_truth
+from render.paths import check_output_folder
+from render.sample_assets import SampleAssets
+from render.sample_folder import atomic_folder, write_sample_files
+from render.truth.ground_truth import GroundTruth
+from scenes.spec import SceneSpec
+
+
+@dataclass(frozen=True)
+class RenderStats:
+    """Timings of one stereo pair, seconds (``images_s`` includes developing)."""
+
+    variant: str
+    build_s: float
+    images_s: float
+    truth_s: float
+    write_s: float
+
+
+def ground_truth(spec: SceneSpec, base_dir: Path | None = None,
+                 assets: SampleAssets | None = None, images=None) -> GroundTruth:
+    """The exact ground truth of ``spec`` (Mitsuba ray casting). ``images``, the
+    sample's image backend, lends its scene where that is exactly the truth's geometry
+    (:attr:`render.mitsuba.renderer.MitsubaRenderer.solid_scene`)."""
+    assets = SampleAssets(base_dir) if assets is None else assets
+    return mitsuba_ground_truth(spec, assets, getattr(images, "solid_scene", None))
+
+
+def render_sample(spec: SceneSpec, out: Path, base_dir: Path | None = None,
+                  spp: int | None = None, overwrite: bool = False,
+                  linear_exr: bool = False, backend: str = "mitsuba") -> RenderStats:
+    """Render ``spec`` into the sample folder ``out`` (created atomically).
+
+    Args:
+        spec: the validated scene.
+        out: the sample folder to create (im0.png, disp0.pfm, ... directly inside).
+        base_dir: folder that relative mesh and image texture paths are resolved from.
+        spp: samples per pixel, overriding ``spec.render.spp``.
+        overwrite: replace an existing ``out``.
+        linear_exr: also write im0.exr / im1.exr with linear radiance.
+        backend: one of :data:`render.names.BACKENDS` for the images; ground truth
+            always comes from the exact Mitsuba ray caster.
+
+    ``out`` is checked (writable, and new unless ``overwrite``) before any rendering.
+    Textures and meshes are made once for all of the sample's scenes
+    (:class:`render.sample_assets.SampleAssets`).
+    """
+    out = check_output_folder(out, overwrite)
+    spec = spec.with_spp(spp)
+    t0 = time.perf_counter()
+    assets = SampleAssets(base_dir)
+    images_from = image_backend(backend, spec, base_dir, assets)
+    truth = ground_truth(spec, base_dir, assets, images_from)
+    t1 = time.perf_counter()
+    linear = (images_from.render_view(0), images_from.render_view(1))
+    linear = tuple(images_from.denoised(v, x) for v, x in enumerate(linear))
+    t2 = time.perf_counter()
+    truths = (truth.truth(0), truth.truth(1))
+    flow = truth.flow()  # None for a perfect rig
+    t3 = time.perf_counter()
+    images, linear = develop(spec, truth.rig, linear, truth.imaged(truths))
+    t4 = time.perf_counter()
+    atomic_folder(out, lambda tmp: write_sample_files(
+        tmp, spec, truth.rig, images, truths, linear if linear_exr else None, flow,
+        base_dir),
+        overwrite=overwrite)
+    t5 = time.perf_counter()
+    # developing (fog, exposure, sensor) counts with the images
+    return RenderStats(choose_variant().variant, t1 - t0, t2 - t1 + t4 - t3, t3 - t2, t5 - t4)
