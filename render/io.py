@@ -9,12 +9,20 @@ little-endian), then float32 rows stored bottom-up. ``inf`` is allowed (Middlebu
 "unknown"). Arrays in memory are top-down (row 0 = top of the image). Like Middlebury's
 and SceneFlow's readers, only the sign of the scale is used (OpenCV also divides by its
 magnitude, which Middlebury sets to 1/255); we write -1.0.
+
+Every writer encodes its file in memory and stores it with :func:`write_bytes`, which
+also hashes the bytes while :func:`recording_digests` is active: the manifest's file
+hashes come from what was written, not from reading the files back.
 """
 
 from __future__ import annotations
 
+import hashlib
 import io
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 
 import numpy as np
@@ -24,8 +32,48 @@ from PIL import Image
 from scenes.colour import linear_to_srgb
 from scenes.errors import SpecError
 
+#: The digest record of :func:`recording_digests` (path -> sha256 hex), when active.
+_DIGESTS: ContextVar[dict[Path, str] | None] = ContextVar("digests", default=None)
+
+
+@contextmanager
+def recording_digests() -> Iterator[dict[Path, str]]:
+    """Within the block, every file written through :func:`write_bytes` (every writer
+    here, and :func:`write_text`) is recorded in the yielded dict, path -> sha256 hex
+    of the bytes written."""
+    digests: dict[Path, str] = {}
+    token = _DIGESTS.set(digests)
+    try:
+        yield digests
+    finally:
+        _DIGESTS.reset(token)
+
+
+def write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` (hashing it if :func:`recording_digests` is active)."""
+    Path(path).write_bytes(data)
+    digests = _DIGESTS.get()
+    if digests is not None:
+        digests[Path(path)] = hashlib.sha256(data).hexdigest()
+
+
+def write_text(path: Path, text: str) -> None:
+    """Write ``text`` as UTF-8 through :func:`write_bytes`."""
+    write_bytes(path, text.encode("utf-8"))
+
+
+def copy_file(src: Path, dst: Path) -> None:
+    """Copy ``src`` to ``dst`` byte for byte through :func:`write_bytes`."""
+    write_bytes(dst, Path(src).read_bytes())
+
 
 # -------------------------------------------------------------------------------- PNG
+def _save_png(path: Path, image: Image.Image) -> None:
+    buf = io.BytesIO()
+    image.save(buf, format="PNG")
+    write_bytes(path, buf.getvalue())
+
+
 def write_png_srgb(path: Path, linear_rgb: np.ndarray) -> None:
     """Write (H, W, 3) linear RGB as an 8-bit sRGB PNG (rounded to nearest)."""
     write_png_rgb(path, np.round(linear_to_srgb(linear_rgb) * 255.0).astype(np.uint8))
@@ -36,7 +84,7 @@ def write_png_rgb(path: Path, rgb: np.ndarray) -> None:
     rgb = np.asarray(rgb)
     if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
         raise ValueError("write_png_rgb needs an (H, W, 3) uint8 array")
-    Image.fromarray(rgb).save(path)
+    _save_png(path, Image.fromarray(rgb))
 
 
 def read_png(path: Path) -> np.ndarray:
@@ -63,12 +111,12 @@ def write_png_u16(path: Path, data: np.ndarray) -> None:
     data = np.asarray(data)
     if data.dtype != np.uint16 or data.ndim != 2:
         raise ValueError("write_png_u16 needs a 2-D uint16 array")
-    Image.fromarray(data).save(path)
+    _save_png(path, Image.fromarray(data))
 
 
 def write_png_u8(path: Path, data: np.ndarray) -> None:
     """Write a (H, W) uint8 array as an 8-bit greyscale PNG."""
-    Image.fromarray(np.asarray(data, dtype=np.uint8)).save(path)
+    _save_png(path, Image.fromarray(np.asarray(data, dtype=np.uint8)))
 
 
 # -------------------------------------------------------------------------------- PFM
@@ -82,9 +130,8 @@ def write_pfm(path: Path, data: np.ndarray) -> None:
     else:
         raise ValueError(f"PFM holds (H, W) or (H, W, 3) arrays, got {data.shape}")
     h, w = data.shape[:2]
-    with open(path, "wb") as f:
-        f.write(f"{header}\n{w} {h}\n-1.0\n".encode("ascii"))
-        f.write(np.ascontiguousarray(data[::-1]).astype("<f4").tobytes())
+    write_bytes(path, f"{header}\n{w} {h}\n-1.0\n".encode("ascii")
+                + np.ascontiguousarray(data[::-1]).astype("<f4").tobytes())
 
 
 _PFM_HEADER = re.compile(rb"^(P[Ff])\s+(\d+)\s+(\d+)\s+(\S+)\s")
@@ -129,8 +176,10 @@ def write_exr(path: Path, channels: dict[str, np.ndarray]) -> None:
             arr = arr.astype(np.float32)
         prepared[name] = arr
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    buf = io.BytesIO()
     with OpenEXR.File(header, prepared) as f:
-        f.write(str(path))
+        f.write(buf)
+    write_bytes(path, buf.getvalue())
 
 
 def read_exr(path: Path) -> dict[str, np.ndarray]:
@@ -183,7 +232,4 @@ def write_ply(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
               "property double x\nproperty double y\nproperty double z\n"
               f"element face {len(faces)}\nproperty list uchar int vertex_indices\n"
               "end_header\n")
-    with open(path, "wb") as f:
-        f.write(header.encode("ascii"))
-        f.write(vertices.tobytes())
-        f.write(face.tobytes())
+    write_bytes(path, header.encode("ascii") + vertices.tobytes() + face.tobytes())

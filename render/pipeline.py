@@ -12,6 +12,7 @@ from pathlib import Path
 
 from render.backends import image_backend
 from render.imaging.develop import develop
+from render.io import recording_digests
 from render.mitsuba.env import choose_variant
 from render.mitsuba.geometry import mitsuba_ground_truth
 from render.paths import check_output_folder
@@ -23,13 +24,15 @@ from scenes.spec import SceneSpec
 
 @dataclass(frozen=True)
 class RenderStats:
-    """Timings of one stereo pair, seconds (``images_s`` includes developing)."""
+    """Timings of one stereo pair, seconds (``images_s`` includes developing), and the
+    sha256 of each file written (path relative to the sample folder -> hex digest)."""
 
     variant: str
     build_s: float
     images_s: float
     truth_s: float
     write_s: float
+    files: dict[str, str]
 
 
 def ground_truth(spec: SceneSpec, base_dir: Path | None = None,
@@ -75,10 +78,16 @@ def render_sample(spec: SceneSpec, out: Path, base_dir: Path | None = None,
     t3 = time.perf_counter()
     images, linear = develop(spec, truth.rig, linear, truth.imaged(truths))
     t4 = time.perf_counter()
-    atomic_folder(out, lambda tmp: write_sample_files(
-        tmp, spec, truth.rig, images, truths, linear if linear_exr else None, flow,
-        base_dir),
-        overwrite=overwrite)
+    files: dict[str, str] = {}
+
+    def fill(tmp: Path) -> None:
+        with recording_digests() as digests:
+            write_sample_files(tmp, spec, truth.rig, images, truths,
+                               linear if linear_exr else None, flow, base_dir)
+        files.update({p.relative_to(tmp).as_posix(): h for p, h in digests.items()})
+
+    atomic_folder(out, fill, overwrite=overwrite)
     t5 = time.perf_counter()
     # developing (fog, exposure, sensor) counts with the images
-    return RenderStats(choose_variant().variant, t1 - t0, t2 - t1 + t4 - t3, t3 - t2, t5 - t4)
+    return RenderStats(choose_variant().variant, t1 - t0, t2 - t1 + t4 - t3, t3 - t2, t5 - t4,
+                       dict(sorted(files.items())))

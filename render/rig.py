@@ -28,6 +28,7 @@ import numpy as np
 from pydantic import ValidationError
 from scipy.spatial.transform import Rotation
 
+from render.io import write_text
 from scenes.errors import SpecError
 from scenes.spec import RigMiscalibration, RigSpec, format_validation_error
 
@@ -192,7 +193,7 @@ class StereoRig:
                    np.asarray(data.get("to_world", np.eye(4)), float), miscalibration)
 
     def write_calib_json(self, path: Path) -> None:
-        Path(path).write_text(json.dumps(self.to_calib_dict(), indent=2) + "\n")
+        write_text(path, json.dumps(self.to_calib_dict(), indent=2) + "\n")
 
     @classmethod
     def read_calib_json(cls, path: Path) -> StereoRig:
@@ -214,7 +215,7 @@ class StereoRig:
         return "\n".join(lines) + "\n"
 
     def write_calib_txt(self, path: Path, ndisp: int | None = None) -> None:
-        Path(path).write_text(self.to_calib_txt(ndisp))
+        write_text(path, self.to_calib_txt(ndisp))
 
 
 def _parse_matrix(text: str, key: str, path: Path) -> np.ndarray:

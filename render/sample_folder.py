@@ -15,12 +15,14 @@ from pathlib import Path
 import numpy as np
 
 from render.io import (
+    copy_file,
     write_exr,
     write_pfm,
     write_ply,
     write_png_rgb,
     write_png_u8,
     write_png_u16,
+    write_text,
 )
 from render.masks import nocc_from_masks
 from render.paths import check_output_folder
@@ -83,7 +85,7 @@ def write_sample_files(folder: Path, spec: SceneSpec, rig: StereoRig,
     valid = np.isfinite(truths[0].depth)
     ndisp = int(np.ceil(truths[0].disparity[valid].max())) + 1 if valid.any() else None
     rig.write_calib_txt(folder / "calib.txt", ndisp=ndisp)
-    (folder / "scene.json").write_text(externalised(spec, folder, base_dir).to_json())
+    write_text(folder / "scene.json", externalised(spec, folder, base_dir).to_json())
 
 
 def texture_copied(obj: ObjectSpec, folder: Path, base_dir: Path | None, field: str
@@ -102,7 +104,7 @@ def texture_copied(obj: ObjectSpec, folder: Path, base_dir: Path | None, field: 
     rel = copy_name(src, digest)
     if not (folder / rel).exists():
         (folder / "textures").mkdir(exist_ok=True)
-        shutil.copyfile(src, folder / rel)
+        copy_file(src, folder / rel)
     tex = tex.model_copy(update={"path": rel, "sha256": digest})
     return obj.model_copy(update={"material": obj.material.model_copy(update={"texture": tex})})
 
@@ -125,7 +127,7 @@ def externalised(spec: SceneSpec, folder: Path, base_dir: Path | None = None) ->
             else:
                 src = resolve_path(obj.shape.path, base_dir)
                 rel = f"meshes/{i:03d}{src.suffix.lower()}"
-                shutil.copyfile(src, folder / rel)
+                copy_file(src, folder / rel)
             obj = obj.model_copy(update={"shape": ShapeSpec(type="mesh", path=rel)})
         objects.append(obj)
     return spec.model_copy(update={"objects": objects})

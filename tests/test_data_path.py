@@ -11,6 +11,7 @@ import pytest
 from conftest import affine, rig_dict, scene_dict
 
 import render.sample_assets
+from render.corpus.dataset import Dataset, sha256
 from render.masks import Mask, has
 from render.mitsuba.geometry import mitsuba_ground_truth
 from render.mitsuba.renderer import MitsubaRenderer
@@ -186,3 +187,18 @@ def test_risky_geometry_holds_thin_pieces_and_every_bound():
     assert span.min() == pytest.approx(-3.0) and span.max() == pytest.approx(3.0)
     plain = RiskyGeometry.from_spec(_wire_scene(y=0.0, radius=0.01, thin=False), SampleAssets())
     assert len(plain.thin) == 0
+
+
+def test_file_hashes_come_from_the_bytes_written(tmp_path):
+    """``render_sample`` hashes each file as it writes it: the digests name exactly the
+    folder's files and equal a fresh hash of each; the manifest entry takes them as
+    they are and refuses a set that is not the folder's."""
+    stats = render_sample(_textured_scene(), tmp_path / "samples" / "000000")
+    folder = tmp_path / "samples" / "000000"
+    on_disk = {p.relative_to(folder).as_posix(): sha256(p)
+               for p in folder.rglob("*") if p.is_file()}
+    assert stats.files == on_disk and "meshes/000.ply" in on_disk
+    ds = Dataset(tmp_path)
+    assert ds.entry_for(0, {}, stats.files)["files"] == ds.entry_for(0, {})["files"]
+    with pytest.raises(RuntimeError, match="not the files in the folder"):
+        ds.entry_for(0, {}, {k: v for k, v in stats.files.items() if k != "im0.png"})

@@ -156,11 +156,24 @@ class Dataset:
             finally:
                 fcntl.flock(f, fcntl.LOCK_UN)
 
-    def entry_for(self, index: int, extra: dict[str, Any]) -> dict[str, Any]:
-        """The ``ok`` manifest line of a finished sample: file hashes, stats, ``extra``."""
+    def entry_for(self, index: int, extra: dict[str, Any],
+                  digests: dict[str, str] | None = None) -> dict[str, Any]:
+        """The ``ok`` manifest line of a finished sample: file hashes, stats, ``extra``.
+
+        ``digests`` (relative path -> sha256, as the writers hashed the bytes they wrote:
+        :func:`render.io.recording_digests`) must name exactly the folder's files; without
+        it every file is read and hashed.
+        """
         folder = self.sample_dir(index)
-        files = {p.relative_to(folder).as_posix(): sha256(p)
-                 for p in sorted(folder.rglob("*")) if p.is_file()}
+        names = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*")
+                       if p.is_file())
+        if digests is None:
+            files = {name: sha256(folder / name) for name in names}
+        elif sorted(digests) != names:
+            raise RuntimeError(f"{folder}: the files written ({sorted(digests)}) are not the "
+                               f"files in the folder ({names})")
+        else:
+            files = {name: digests[name] for name in names}
         return {"id": sample_id(index), "index": index, "status": "ok", "files": files,
                 "stats": sample_stats(folder), **extra}
 

@@ -56,6 +56,8 @@ KEEP_CACHES_ENV = "MOCHA_SYNTH_KEEP_CACHES"
 #: index this variable holds kills its own process with SIGKILL (as the OOM killer
 #: would). In-process (``--workers 1``) that process is the driver.
 KILL_ENV = "MOCHA_SYNTH_TEST_KILL_SAMPLE"
+#: The folder that holds the ``render`` package (put first on Ray workers' path).
+PROJECT_ROOT = Path(__file__).resolve().parents[2]
 
 
 class JobError(Exception):
@@ -102,9 +104,10 @@ def render_job(root: str, job: Job, backend: str = "mitsuba") -> dict[str, Any]:
         if os.environ.get(KILL_ENV) == str(job.index):
             os.kill(os.getpid(), signal.SIGKILL)
         t0 = time.perf_counter()
-        render_sample(spec, ds.sample_dir(job.index), overwrite=True, backend=backend)
+        stats = render_sample(spec, ds.sample_dir(job.index), overwrite=True, backend=backend)
         return ds.entry_for(job.index, {"seed": spec.render.seed, **extra, **job.extra,
-                                        "render_s": round(time.perf_counter() - t0, 3)})
+                                        "render_s": round(time.perf_counter() - t0, 3)},
+                            stats.files)
     finally:
         release_memory()
 
@@ -345,7 +348,7 @@ def run_ray(root: Path, jobs: list[Job], driver: _Driver, address: str | None,
         ray.init(address=address, num_cpus=None if address else workers,
                  include_dashboard=False, log_to_driver=False,
                  runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(
-                     [str(Path(__file__).resolve().parents[1]),
+                     [str(PROJECT_ROOT),
                       os.environ.get("PYTHONPATH", "")]),
                      **{k: os.environ[k] for k in (KEEP_CACHES_ENV, KILL_ENV)
                         if k in os.environ}}})
