@@ -12,7 +12,8 @@ of at most :data:`EDGE_SPREAD_PX` (a test compares the two on the families and t
 stress suites). A pixel is a candidate where, among its 3 x 3 neighbourhood of
 pixel-centre rays (those of the view, and a ring cast just outside the image),
 
-* the instance differs (a silhouette, the sky's border), or
+* another instance shows at a disparity more than 0.25 px away (a silhouette, the
+  sky's border), or
 * the disparity is steep (:func:`_steep`): over a planar surface disparity is affine in
   (u, v), so the differences to the neighbours bound the spread of the sub-rays (which
   span 0.75 px along each axis); or
@@ -28,6 +29,7 @@ both clipped to the part in front of the camera.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +46,9 @@ EDGE_SUBSAMPLES = 4
 #: Sum of the largest horizontal and vertical pixel-centre disparity differences (pixels
 #: per pixel) above which a pixel is a candidate (:func:`_steep`).
 STEEP_SUM = 1.0
+#: Disparity difference (pixels) to a neighbour of another instance that makes a pixel a
+#: candidate (:func:`_silhouettes`).
+SILHOUETTE_JUMP_PX = 0.25
 #: Pixels whose sub-pixel rays are cast in one batch (bounds memory at ~1M rays).
 BATCH_PIXELS = (1 << 20) // EDGE_SUBSAMPLES**2
 #: Objects whose projected bounds are narrower than this (pixels) are candidates whole.
@@ -246,15 +251,24 @@ def _mark_bounds(rig: StereoRig, bounds: np.ndarray) -> np.ndarray:
     return acc.cumsum(0).cumsum(1)[:h, :w] > 0
 
 
-def _changes(padded: np.ndarray) -> np.ndarray:
-    """(H, W) bool: the centre of (H + 2, W + 2) ``padded`` differs from a neighbour."""
+def _neighbours(padded: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """(centre, neighbour) views, each (H, W), of (H + 2, W + 2) ``padded``, for each of
+    the 8 neighbours."""
     h, w = padded.shape[0] - 2, padded.shape[1] - 2
-    centre = padded[1:-1, 1:-1]
-    out = np.zeros((h, w), dtype=bool)
     for dy in (-1, 0, 1):
         for dx in (-1, 0, 1):
             if dy or dx:
-                out |= padded[1 + dy:1 + dy + h, 1 + dx:1 + dx + w] != centre
+                yield padded[1:-1, 1:-1], padded[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
+
+
+def _silhouettes(instance: np.ndarray, disparity: np.ndarray) -> np.ndarray:
+    """(H, W) bool: some 8-neighbour shows another instance at a disparity more than
+    :data:`SILHOUETTE_JUMP_PX` away (two surfaces that meet, e.g. a kerb and the road,
+    are left to :func:`_steep`)."""
+    out = np.zeros((instance.shape[0] - 2, instance.shape[1] - 2), dtype=bool)
+    for (ic, inb), (dc, dnb) in zip(_neighbours(instance), _neighbours(disparity),
+                                    strict=True):
+        out |= (inb != ic) & ~(np.abs(dnb - dc) <= SILHOUETTE_JUMP_PX)
     return out
 
 
@@ -264,11 +278,15 @@ def _steep(padded: np.ndarray) -> np.ndarray:
     horizontal and vertical neighbours (pixels per pixel), a planar surface spreads
     0.75 (|g_u| + |g_v|) over the sub-rays; pixels with |g_u| + |g_v| above
     :data:`STEEP_SUM` (0.75 x that = 0.75 px, a quarter pixel below the threshold for
-    curvature) are candidates."""
+    curvature), or with a diagonal neighbour that far (a plane's diagonal difference is
+    g_u + g_v: a corner of a jump between diagonal neighbours only), are candidates."""
     c = padded[1:-1, 1:-1]
     gu = np.maximum(np.abs(padded[1:-1, 2:] - c), np.abs(c - padded[1:-1, :-2]))
     gv = np.maximum(np.abs(padded[2:, 1:-1] - c), np.abs(c - padded[:-2, 1:-1]))
-    return ~(gu + gv <= STEEP_SUM)
+    out = ~(gu + gv <= STEEP_SUM)
+    for centre, nb in _neighbours(padded):
+        out |= ~(np.abs(nb - centre) <= STEEP_SUM)
+    return out
 
 
 def edge_candidates(caster: RayCaster, rig: StereoRig, view: int, disparity: np.ndarray,
@@ -276,7 +294,7 @@ def edge_candidates(caster: RayCaster, rig: StereoRig, view: int, disparity: np.
     """(H*W,) bool candidate pixels of :func:`edge_mask` (see the module docstring), from
     the view's pixel-centre ``disparity`` (H*W,) float64 and ``instance`` (H*W,)."""
     pd, pi = _padded_centres(caster, rig, view, disparity, instance)
-    cand = _changes(pi) | _steep(pd)
+    cand = _silhouettes(pi, pd) | _steep(pd)
     if len(risky.thin):
         cand |= _mark_bounds(rig, _projected_bounds(rig, view, risky.thin))
     if len(risky.small):
