@@ -32,9 +32,8 @@ class TriangleMesh:
 
 
 def shape_from_trimesh(mesh: trimesh.Trimesh) -> ShapeSpec:
-    """An inline mesh shape (JSON-serialisable) from a trimesh object."""
-    return ShapeSpec(type="mesh", vertices=np.asarray(mesh.vertices, float).tolist(),
-                     faces=np.asarray(mesh.faces, int).tolist())
+    """An inline mesh shape from a trimesh object (its arrays copied, no lists made)."""
+    return ShapeSpec(type="mesh", vertices=mesh.vertices, faces=mesh.faces)
 
 
 def box_projected(mesh: TriangleMesh) -> TriangleMesh:
@@ -84,8 +83,7 @@ def load_mesh(shape: ShapeSpec, base_dir: Path | None, field: str = "shape") -> 
         uv = None if uv is None or len(uv) != len(vertices) else np.asarray(uv, np.float64)
     else:
         name = field
-        vertices = np.asarray(shape.vertices, dtype=np.float64).reshape(-1, 3)
-        faces = np.asarray(shape.faces, dtype=np.int64).reshape(-1, 3)
+        vertices, faces = shape.vertices, shape.faces  # (V, 3) float64, (F, 3) int64
         uv = None
     if len(faces) == 0 or len(vertices) < 3:
         raise SpecError(f"{name}: mesh has no triangles")

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenes.spec import RigSpec
+from scenes.vectors import cross
 
 
 @dataclass(frozen=True)
@@ -64,11 +65,11 @@ def pose(rotation: np.ndarray | None = None, scale=(1.0, 1.0, 1.0), translate=(0
 def facing_camera(normal_towards: np.ndarray) -> np.ndarray:
     """(3, 3) rotation whose third column (a rectangle's normal) is ``normal_towards``."""
     z = np.asarray(normal_towards, float)
-    z = z / np.linalg.norm(z)
+    z = z / np.sqrt(z.dot(z))  # np.linalg.norm of a vector, without its overhead
     helper = np.array([0.0, 1.0, 0.0]) if abs(z[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    return np.stack([x, np.cross(z, x), z], axis=1)
+    x = cross(helper, z)
+    x /= np.sqrt(x.dot(x))
+    return np.stack([x, cross(z, x), z], axis=1)
 
 
 def _corner_slopes(rig: RigSpec, normal: np.ndarray) -> list[tuple[float, float]]:

@@ -24,8 +24,10 @@ from __future__ import annotations
 import json
 import types
 from collections.abc import Callable
+from dataclasses import dataclass
+from itertools import chain
 from pathlib import Path
-from typing import Annotated, Any, ClassVar, Literal, Union, get_args, get_origin
+from typing import Annotated, Any, ClassVar, Literal, Self, Union, get_args, get_origin
 
 import numpy as np
 import yaml
@@ -34,6 +36,8 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    PlainSerializer,
+    PlainValidator,
     SerializerFunctionWrapHandler,
     ValidationError,
     ValidationInfo,
@@ -41,6 +45,7 @@ from pydantic import (
     model_serializer,
     model_validator,
 )
+from pydantic.fields import FieldInfo
 from pydantic_core import PydanticCustomError
 
 from scenes.errors import SpecError
@@ -100,8 +105,8 @@ def _numeric_check(ann: Any) -> Callable[[Any], str | None] | None:
             return None
 
         def items(value: Any) -> str | None:
-            if not isinstance(value, list | tuple):
-                return None
+            if not isinstance(value, list | tuple) or set(map(type, value)) <= {int, float}:
+                return None  # (plain ints and floats: nothing to refuse, the common case)
             for i, x in enumerate(value):
                 check = checks[min(i, len(checks) - 1)]
                 why = check(x) if check else None
@@ -144,6 +149,84 @@ def _admits_text(ann: Any) -> bool:
     return not (isinstance(ann, type) and issubclass(ann, BaseModel))
 
 
+@dataclass(frozen=True)
+class Rows:
+    """An (N, 3) numpy array field of ``dtype`` (float64 or int64), or None.
+
+    Input: an array, or (from JSON / YAML) a list of 3-element rows. Numbers of any
+    numpy or Python kind pass; bools and strings are refused like everywhere else in the
+    spec (:meth:`first_bool_or_text`, run by :class:`Strict` on list input), bool,
+    string and object arrays too; floats must be finite, integers given as floats
+    whole. The model holds a read-only C-contiguous copy. Dumped (Python or JSON mode)
+    as nested lists of Python floats or ints: the lists a scene file holds.
+    """
+
+    dtype: type
+
+    @property
+    def _what(self) -> str:
+        return "a number" if self.dtype is np.float64 else "an integer"
+
+    def first_bool_or_text(self, value: Any) -> str | None:
+        """Why list input ``value`` fails the no-coercion rule (``[i][j] must be a
+        number, not bool``), or None; one pass over the rows' types in the common case."""
+        if not isinstance(value, list | tuple):
+            return None
+        if (set(map(type, value)) <= {list, tuple}
+                and set(map(type, chain.from_iterable(value))) <= {int, float}):
+            return None
+        for i, row in enumerate(value):
+            for j, x in enumerate(row if isinstance(row, list | tuple) else ()):
+                if isinstance(x, bool | np.bool_ | str | bytes):
+                    return f"[{i}][{j}] must be {self._what}, not {type(x).__name__}"
+        return None
+
+    def validate(self, value: Any) -> np.ndarray | None:
+        if value is None:
+            return None
+        rows = "a list of 3-element rows of numbers"
+        if not isinstance(value, np.ndarray | list | tuple):
+            raise ValueError(f"must be {rows}")
+        try:
+            a = np.asarray(value)
+        except (ValueError, TypeError, OverflowError):
+            raise ValueError(f"must be {rows}") from None
+        if a.ndim == 1 and a.size == 0:
+            a = a.reshape(0, 3)
+        if a.ndim != 2 or a.shape[1] != 3:
+            raise ValueError(f"must be {rows} (got shape {a.shape})")
+        if a.dtype.kind not in "fiu":
+            raise ValueError(f"must hold numbers, not {a.dtype}")
+        if a.dtype.kind == "f" and not np.isfinite(a).all():
+            raise ValueError("must hold finite numbers (no NaN or infinity)")
+        if self.dtype is np.int64 and a.size:
+            if a.dtype.kind == "f" and not np.array_equal(a, np.round(a)):
+                raise ValueError("must hold integers")
+            big = (np.abs(a).max() >= 2.0**63 if a.dtype.kind == "f"
+                   else a.dtype.kind == "u" and a.max() > np.iinfo(np.int64).max)
+            if big:
+                raise ValueError("must hold integers in the int64 range")
+        out = np.array(a, dtype=self.dtype, order="C")
+        out.flags.writeable = False
+        return out
+
+    @staticmethod
+    def dump(value: np.ndarray | None) -> list | None:
+        return None if value is None else value.tolist()
+
+    def annotation(self) -> Any:
+        """The field type: an optional array validated and dumped by this."""
+        return Annotated[np.ndarray | None, self, PlainValidator(self.validate),
+                         PlainSerializer(self.dump)]
+
+
+def _field_check(field: FieldInfo) -> Callable[[Any], str | None] | None:
+    """The no-coercion check of a model field (``FieldInfo``), or None: an array field's
+    (:class:`Rows`) or :func:`_numeric_check` of its annotation."""
+    rows = next((m for m in field.metadata if isinstance(m, Rows)), None)
+    return rows.first_bool_or_text if rows else _numeric_check(field.annotation)
+
+
 _NUMERIC_CHECKS: dict[type, dict[str, Callable[[Any], str | None]]] = {}
 
 
@@ -164,26 +247,41 @@ class Strict(BaseModel):
             return data
         if cls not in _NUMERIC_CHECKS:
             _NUMERIC_CHECKS[cls] = {name: check for name, field in cls.model_fields.items()
-                                    if (check := _numeric_check(field.annotation))}
+                                    if (check := _field_check(field))}
         for name, check in _NUMERIC_CHECKS[cls].items():
             if name in data and (why := check(data[name])):
                 raise PydanticCustomError("strict_number", "{why}",
                                           {"field": name, "why": why, "value": data[name]})
         return data
 
+    def updated(self, **changes: Any) -> Self:
+        """A copy with ``changes``, validated (``model_copy(update=...)`` is not); the
+        fields left as they are are not validated again."""
+        return self.model_validate({**dict(self), **changes})
+
+
+def _close(a: Any, b: Any, rtol: float = 1e-5, atol: float = 1e-8) -> bool:
+    """``np.allclose(a, b, rtol, atol)`` of finite values, without its overhead (the
+    transforms of a street sample are checked by the thousand)."""
+    b = np.asarray(b, np.float64)
+    return bool((np.abs(a - b) <= atol + rtol * np.abs(b)).all())
+
 
 def _check_affine(m: Matrix4) -> Matrix4:
     a = np.asarray(m, dtype=np.float64)
     if a.shape != (4, 4):
         raise ValueError("must be a 4x4 row-major matrix")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise ValueError("has non-finite entries")
     if np.abs(a).max() > 1e6:
         raise ValueError("has entries above 1e6 (metres)")
-    if not np.allclose(a[3], [0, 0, 0, 1]):
+    if not _close(a[3], [0, 0, 0, 1]):
         raise ValueError("last row must be [0, 0, 0, 1] (affine transform)")
     lin = a[:3, :3]
-    if abs(np.linalg.det(lin)) < 1e-12 or np.linalg.cond(lin) > 1e8:
+    if abs(np.linalg.det(lin)) < 1e-12:
+        raise ValueError("matrix is not invertible")
+    singular = np.linalg.svd(lin, compute_uv=False)  # np.linalg.cond's ratio
+    if singular[0] / singular[-1] > 1e8:
         raise ValueError("matrix is not invertible")
     return [[float(x) for x in row] for row in m]
 
@@ -257,7 +355,7 @@ class RigSpec(OmitsNone):
     def _rigid(cls, m: Matrix4) -> Matrix4:
         m = _check_affine(m)
         rot = np.asarray(m)[:3, :3]
-        if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0:
+        if not _close(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0:
             raise ValueError("camera pose must be a rigid transform (rotation + translation)")
         return m
 
@@ -527,13 +625,29 @@ class MaterialSpec(Strict):
         return (float(r[0]), float(r[1])) if isinstance(r, list) else (float(r), float(r))
 
 
+#: Inline mesh arrays: (V, 3) float64 vertex positions, (F, 3) int64 vertex indices.
+Vertices = Rows(np.float64).annotation()
+Faces = Rows(np.int64).annotation()
+
+
 class ShapeSpec(Strict):
-    """A canonical primitive or a triangle mesh (file ``path`` or inline arrays)."""
+    """A canonical primitive or a triangle mesh (file ``path`` or inline arrays).
+
+    ``vertices``: (V, 3) float64 metres, ``faces``: (F, 3) int64 vertex indices, both
+    read-only numpy arrays (:class:`Rows`; lists in files). Shapes compare equal when
+    their fields and arrays do.
+    """
 
     type: Literal["rectangle", "cube", "sphere", "cylinder", "disk", "mesh"]
     path: str | None = None
-    vertices: list[Annotated[list[float], Field(min_length=3, max_length=3)]] | None = None
-    faces: list[Annotated[list[int], Field(min_length=3, max_length=3)]] | None = None
+    vertices: Vertices = None
+    faces: Faces = None
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        return all(_same(getattr(self, name), getattr(other, name))
+                   for name in type(self).model_fields)
 
     @model_validator(mode="after")
     def _mesh_source(self, info: ValidationInfo) -> ShapeSpec:
@@ -551,6 +665,14 @@ class ShapeSpec(Strict):
             if not resolve_path(self.path, base).is_file():
                 raise ValueError(f"mesh file not found: {self.path}")
         return self
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Whether two field values are equal, arrays by shape and value."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return (isinstance(a, np.ndarray) and isinstance(b, np.ndarray)
+                and a.shape == b.shape and bool(np.array_equal(a, b)))
+    return a == b
 
 
 class ObjectSpec(Strict):
@@ -582,14 +704,16 @@ class ObjectSpec(Strict):
 
     @model_validator(mode="after")
     def _analytic_shape_transform(self) -> ObjectSpec:
+        if self.shape.type not in ("sphere", "cylinder"):
+            return self
         lin = np.asarray(self.to_world)[:3, :3]
         g = lin.T @ lin  # Gram matrix of the transformed axes
-        if self.shape.type == "sphere" and not np.allclose(g, g[0, 0] * np.eye(3), rtol=1e-6):
+        if self.shape.type == "sphere" and not _close(g, g[0, 0] * np.eye(3), rtol=1e-6):
             raise ValueError("to_world of a sphere must be a rotation, uniform scale and "
                              "translation (use a mesh for ellipsoids)")
         if self.shape.type == "cylinder" and not (
-                np.isclose(g[0, 0], g[1, 1], rtol=1e-6)
-                and np.allclose([g[0, 1], g[0, 2], g[1, 2]], 0.0, atol=1e-9 * g.max())):
+                _close(g[0, 0], g[1, 1], rtol=1e-6)
+                and _close(np.array([g[0, 1], g[0, 2], g[1, 2]]), 0.0, atol=1e-9 * g.max())):
             raise ValueError("to_world of a cylinder must scale x and y equally and keep the "
                              "axes orthogonal (use a mesh for elliptic cylinders)")
         return self

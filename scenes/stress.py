@@ -1,8 +1,9 @@
 """Stress suites: small fixed-seed scene sets that target one failure mode each.
 
 Each suite is a function ``(rig, seed) -> list[StressCase]``; ``SUITES`` maps names to
-them and ``all`` is their union. Every case is a complete scene dict plus the suite
-parameters that go into its manifest line. Scenes live in the left camera frame
+them and ``all`` is their union. Every case is a complete scene (built as a validated
+``SceneSpec`` and kept as its JSON-ready dict, the payload of a stress job) plus the
+suite parameters that go into its manifest line. Scenes live in the left camera frame
 (x right, y down, z forward); the camera stands 1.5 m above a ground plane.
 """
 
@@ -16,7 +17,7 @@ import numpy as np
 from scenes import material_library as lib
 from scenes import weather
 from scenes.placement import facing_camera, pose
-from scenes.spec import RigSpec
+from scenes.spec import MaterialSpec, ObjectSpec, RigSpec, SceneSpec, ShapeSpec
 from scenes.surround import surround
 
 CAMERA_HEIGHT = 1.5
@@ -52,46 +53,49 @@ def default_rig(width: int = 320, height: int = 240) -> RigSpec:
                    baseline=0.12)
 
 
-def _m(material) -> dict:
-    return material.model_dump(mode="json")
+def _object(name: str, shape: str, to_world: list[list[float]], material: MaterialSpec,
+            tags: tuple[str, ...] = ()) -> ObjectSpec:
+    """An object of canonical primitive ``shape`` (``cube``, ``rectangle``, ...)."""
+    return ObjectSpec(name=name, shape=ShapeSpec(type=shape), to_world=to_world,
+                      material=material, tags=list(tags))
 
 
-def stage(rng: np.random.Generator, wall_depth: float = 12.0, ground=None) -> list[dict]:
+def stage(rng: np.random.Generator, wall_depth: float = 12.0, ground=None) -> list[ObjectSpec]:
     """A textured back wall and a ground plane 1.5 m below the camera."""
     ground = ground or lib.asphalt(rng)
     return [
-        {"name": "back_wall", "shape": {"type": "rectangle"},
-         "to_world": pose(None, (30, 12, 1), (0, CAMERA_HEIGHT - 12, wall_depth)),
-         "material": _m(lib.matte_plastic(rng))},
-        {"name": "ground", "shape": {"type": "rectangle"},
-         "to_world": pose(facing_camera([0, -1, 0]), (30, wall_depth, 1),
-                          (0, CAMERA_HEIGHT, wall_depth / 2)),
-         "material": _m(ground)},
+        _object("back_wall", "rectangle",
+                pose(None, (30, 12, 1), (0, CAMERA_HEIGHT - 12, wall_depth)),
+                lib.matte_plastic(rng)),
+        _object("ground", "rectangle", pose(facing_camera([0, -1, 0]), (30, wall_depth, 1),
+                                            (0, CAMERA_HEIGHT, wall_depth / 2)), ground),
     ]
 
 
-def boxes(rng: np.random.Generator, count: int, depths=(4.0, 9.0), textured=True) -> list[dict]:
+def boxes(rng: np.random.Generator, count: int, depths=(4.0, 9.0), textured=True
+          ) -> list[ObjectSpec]:
     """Boxes standing on the ground at random depths and lateral positions."""
     out = []
     for k in range(count):
         z = float(rng.uniform(*depths))
         half = rng.uniform(0.2, 0.6, 3)
         x = float(rng.uniform(-0.35, 0.35) * z)
-        out.append({"name": f"box{k}", "shape": {"type": "cube"},
-                    "to_world": pose(facing_camera([rng.uniform(-0.5, 0.5), 0, -1]), half,
-                                     (x, CAMERA_HEIGHT - half[1], z)),
-                    "material": _m(lib.matte_plastic(rng, textured))})
+        out.append(_object(f"box{k}", "cube",
+                           pose(facing_camera([rng.uniform(-0.5, 0.5), 0, -1]), half,
+                                (x, CAMERA_HEIGHT - half[1], z)),
+                           lib.matte_plastic(rng, textured)))
     return out
 
 
-def scene(rig: RigSpec, objects: list[dict], lights=None, spp: int = 32, seed: int = 0,
+def scene(rig: RigSpec, objects: list[ObjectSpec], lights=None, spp: int = 32, seed: int = 0,
           **extra) -> dict:
-    return {"rig": rig.model_dump(mode="json"), "objects": objects,
-            "lights": lights or [{"type": "constant", "radiance": 1.0}],
-            "render": {"spp": spp, "seed": seed}, **extra}
+    """The JSON-ready dict of a validated scene (the payload of a stress job)."""
+    return SceneSpec(rig=rig, objects=objects,
+                     lights=lights or [{"type": "constant", "radiance": 1.0}],
+                     render={"spp": spp, "seed": seed}, **extra).to_dict()
 
 
-def _surroundings(rng: np.random.Generator, front: float = 12.0) -> list[dict]:
+def _surroundings(rng: np.random.Generator, front: float = 12.0) -> list[ObjectSpec]:
     """The textured walls around the camera (:data:`SURROUND_HALF_WIDTH`, ...), up to
     ``front``: the depth of the stage's back wall."""
     return surround(rng, SURROUND_HALF_WIDTH, CAMERA_HEIGHT, SURROUND_HEIGHT, SURROUND_BEHIND,
@@ -105,16 +109,15 @@ def reflective(rig: RigSpec, seed: int) -> list[StressCase]:
     for k in range(3):
         rng = np.random.default_rng([seed, 1, k])
         angle = float(rng.uniform(0.4, 0.9)) * (1 if k % 2 else -1)
-        objs = stage(rng) + boxes(rng, 2) + [
-            {"name": "mirror", "shape": {"type": "rectangle"}, "material": _m(lib.mirror()),
-             "to_world": pose(facing_camera([np.sin(angle), 0, -np.cos(angle)]), (0.8, 0.6, 1),
-                              (0.6 * np.sign(angle), 0.3, 4.0))},
-            {"name": "metal_ball", "shape": {"type": "sphere"},
-             "material": _m(lib.polished_metal(rng)),
-             "to_world": pose(None, (0.45,) * 3, (-0.9 * np.sign(angle), 0.9, 5.0))},
-            {"name": "car_paint_box", "shape": {"type": "cube"}, "material": _m(lib.car_paint(rng)),
-             "to_world": pose(facing_camera([0.5, 0, -1]), (0.5, 0.3, 0.5), (0.0, 1.2, 7.0))},
-        ] + _surroundings(rng)
+        objs = stage(rng) + boxes(rng, 2)
+        objs.append(_object("mirror", "rectangle", pose(
+            facing_camera([np.sin(angle), 0, -np.cos(angle)]), (0.8, 0.6, 1),
+            (0.6 * np.sign(angle), 0.3, 4.0)), lib.mirror()))
+        objs.append(_object("metal_ball", "sphere", pose(
+            None, (0.45,) * 3, (-0.9 * np.sign(angle), 0.9, 5.0)), lib.polished_metal(rng)))
+        objs.append(_object("car_paint_box", "cube", pose(
+            facing_camera([0.5, 0, -1]), (0.5, 0.3, 0.5), (0.0, 1.2, 7.0)), lib.car_paint(rng)))
+        objs += _surroundings(rng)
         cases.append(StressCase(f"reflective_{k}", scene(rig, objs, seed=seed + k),
                                 {"mirror_angle_rad": angle}))
     return cases
@@ -126,14 +129,14 @@ def transparent(rig: RigSpec, seed: int) -> list[StressCase]:
     for k in range(3):
         rng = np.random.default_rng([seed, 2, k])
         objs = stage(rng) + boxes(rng, 2) + [
-            {"name": "glass_ball", "shape": {"type": "sphere"}, "material": _m(lib.glass()),
-             "to_world": pose(None, (0.5,) * 3, (-0.7, 0.6, 4.0))},
-            {"name": "window_pane", "shape": {"type": "rectangle"},
-             "material": _m(lib.glass_pane()),
-             "to_world": pose(facing_camera([0.2, 0, -1]), (0.7, 0.9, 1), (0.8, 0.2, 3.5))},
-            {"name": "glass_block", "shape": {"type": "cube"}, "material": _m(lib.glass()),
-             "to_world": pose(facing_camera([rng.uniform(-1, 1), 0, -1]), (0.3, 0.3, 0.3),
-                              (0.1, 1.2, 6.0))},
+            _object("glass_ball", "sphere", pose(None, (0.5,) * 3, (-0.7, 0.6, 4.0)),
+                    lib.glass()),
+            _object("window_pane", "rectangle", pose(facing_camera([0.2, 0, -1]),
+                                                     (0.7, 0.9, 1), (0.8, 0.2, 3.5)),
+                    lib.glass_pane()),
+            _object("glass_block", "cube", pose(facing_camera([rng.uniform(-1, 1), 0, -1]),
+                                                (0.3, 0.3, 0.3), (0.1, 1.2, 6.0)),
+                    lib.glass()),
         ] + _surroundings(rng)
         cases.append(StressCase(f"transparent_{k}", scene(rig, objs, seed=seed + k)))
     return cases
@@ -155,10 +158,10 @@ def thin(rig: RigSpec, seed: int) -> list[StressCase]:
             slope = float(rng.uniform(0.01, 0.03))  # crosses pixel rows at every phase
             axis = np.array([1.0, slope, 0.0])
             rot = facing_camera(axis)  # cylinder axis (local z) along the wire
-            wires.append({"name": f"wire{k}", "shape": {"type": "cylinder"}, "tags": ["thin"],
-                          "to_world": pose(rot, (r, r, 16.0), -8.0 * axis / np.linalg.norm(axis)
-                                           + np.array([0, y, WIRE_DEPTH])),
-                          "material": _m(lib.brushed_metal(rng))})
+            wires.append(_object(f"wire{k}", "cylinder",
+                                 pose(rot, (r, r, 16.0), -8.0 * axis / np.linalg.norm(axis)
+                                      + np.array([0, y, WIRE_DEPTH])),
+                                 lib.brushed_metal(rng), ("thin",)))
         objs = stage(rng, wall_depth=14.0) + wires
         cases.append(StressCase(f"thin_{width:g}px", scene(rig, objs, seed=seed),
                                 {"wire_width_px": width, "wire_depth_m": WIRE_DEPTH,
@@ -171,7 +174,7 @@ def textureless(rig: RigSpec, seed: int) -> list[StressCase]:
     for k in range(2):
         rng = np.random.default_rng([seed, 4, k])
         objs = stage(rng, ground=lib.textureless(rng)) + boxes(rng, 4, textured=False)
-        objs[0]["material"] = _m(lib.textureless(rng))
+        objs[0] = objs[0].updated(material=lib.textureless(rng))
         cases.append(StressCase(f"textureless_{k}", scene(rig, objs, seed=seed + k)))
     return cases
 
@@ -181,15 +184,16 @@ def repetitive(rig: RigSpec, seed: int) -> list[StressCase]:
     for k, kind in enumerate(("tiles", "stripes", "checker")):
         rng = np.random.default_rng([seed, 5, k])
         objs = stage(rng) + boxes(rng, 3)
-        for obj in objs:
-            obj["material"]["texture"] = lib.random_texture(rng, kind)
-            obj["material"]["texture"]["scale"] = float(rng.uniform(0.01, 0.03))
+        for j, obj in enumerate(objs):
+            texture = lib.random_texture(rng, kind)
+            texture["scale"] = float(rng.uniform(0.01, 0.03))
+            objs[j] = obj.updated(material=obj.material.updated(texture=texture))
         cases.append(StressCase(f"repetitive_{kind}", scene(rig, objs, seed=seed + k),
                                 {"pattern": kind}))
     return cases
 
 
-def _street_base(rng: np.random.Generator, ground=None) -> list[dict]:
+def _street_base(rng: np.random.Generator, ground=None) -> list[ObjectSpec]:
     return stage(rng, wall_depth=25.0, ground=ground) + boxes(rng, 5, depths=(4.0, 20.0))
 
 
@@ -237,11 +241,10 @@ def rain(rig: RigSpec, seed: int) -> list[StressCase]:
     for k in range(2):
         rng = np.random.default_rng([seed, 7, k])
         objs = _street_base(rng, ground=lib.asphalt(rng, wet=True))
-        objs += [{"name": f"puddle{j}", "shape": {"type": "disk"}, "material": _m(lib.puddle()),
-                  "to_world": pose(facing_camera([0, -1, 0]), (rng.uniform(0.4, 1.2),
-                                                                rng.uniform(0.3, 0.8), 1),
-                                   (rng.uniform(-2, 2), CAMERA_HEIGHT - 0.005,
-                                    rng.uniform(4, 12)))} for j in range(3)]
+        objs += [_object(f"puddle{j}", "disk", pose(
+            facing_camera([0, -1, 0]), (rng.uniform(0.4, 1.2), rng.uniform(0.3, 0.8), 1),
+            (rng.uniform(-2, 2), CAMERA_HEIGHT - 0.005, rng.uniform(4, 12))), lib.puddle())
+            for j in range(3)]
         objs += weather.rain_streaks(rig, rng, 150, 1.0, 8.0)
         objs += weather.lens_droplets(rig, rng, 3)
         cases.append(StressCase(f"rain_{k}", scene(rig, objs, seed=seed + k),

@@ -16,16 +16,17 @@ import numpy as np
 
 from scenes import material_library as lib
 from scenes.placement import facing_camera, pose
+from scenes.spec import ObjectSpec, ShapeSpec
 
 
-def _wall(name: str, normal, centre, half, rng: np.random.Generator) -> dict:
-    return {"name": name, "shape": {"type": "rectangle"},
-            "material": lib.matte_plastic(rng, True).model_dump(mode="json"),
-            "to_world": pose(facing_camera(normal), (half[0], half[1], 1.0), centre)}
+def _wall(name: str, normal, centre, half, rng: np.random.Generator) -> ObjectSpec:
+    return ObjectSpec(name=name, shape=ShapeSpec(type="rectangle"),
+                      material=lib.matte_plastic(rng, True),
+                      to_world=pose(facing_camera(normal), (half[0], half[1], 1.0), centre))
 
 
 def surround(rng: np.random.Generator, half_width: float, floor: float, height: float,
-             behind: float, front: float) -> list[dict]:
+             behind: float, front: float) -> list[ObjectSpec]:
     """Three textured matte walls around the camera (``surround_*`` objects).
 
     One wall behind the camera at ``z = -behind``, and two side walls at

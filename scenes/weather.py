@@ -1,4 +1,5 @@
-"""Weather and lighting conditions as scene-description pieces (plain dicts, seeded).
+"""Weather and lighting conditions as scene-description pieces (seeded): objects as
+``ObjectSpec``, lights and fog as dicts.
 
 * fog / haze: :func:`fog` gives the ``SceneSpec.fog`` dict (homogeneous medium).
 * rain: :func:`rain_streaks` (thin transparent streaks, tagged ``particle``), plus wet
@@ -20,7 +21,7 @@ import trimesh
 from scenes.material_library import glass
 from scenes.meshes import shape_from_trimesh
 from scenes.placement import facing_camera, frustum_point, pose, random_rotation
-from scenes.spec import MaterialSpec, RigSpec
+from scenes.spec import MaterialSpec, ObjectSpec, RigSpec, ShapeSpec
 
 #: Mitsuba's sky radiance is dim next to its sun in our exposure units: lift the sky so
 #: shadowed surfaces stay visible at exposure 0.
@@ -33,40 +34,43 @@ def fog(density: float, albedo: float = 0.98, radius: float = 60.0) -> dict:
     return {"density": float(density), "albedo": [float(albedo)] * 3, "radius": float(radius)}
 
 
-def _water() -> dict:
-    return glass().model_copy(update={"ior": 1.33}).model_dump(mode="json")
+def _water() -> MaterialSpec:
+    return glass().updated(ior=1.33)
 
 
 def rain_streaks(rig: RigSpec, rng: np.random.Generator, count: int, near: float, far: float,
-                 length: float = 0.12, radius: float = 0.0015, wind: float = 0.15) -> list[dict]:
+                 length: float = 0.12, radius: float = 0.0015, wind: float = 0.15
+                 ) -> list[ObjectSpec]:
     """``count`` rain streaks (open cylinders along the fall direction, slanted by
-    ``wind`` radians) at depths in [near, far], inside the left view."""
+    ``wind`` radians) at depths in [near, far], inside the left view, sharing one shape
+    and one material."""
     out = []
+    shape, water = ShapeSpec(type="cylinder"), _water()
     tilt = np.array([np.sin(wind), np.cos(wind), 0.0])  # falling: +y is down
     for k in range(count):
         centre = frustum_point(rig, float(rng.uniform(near, far)), rng)
         axis_rot = facing_camera(tilt + rng.normal(0, 0.02, 3))  # local z -> fall axis
-        out.append({"name": f"rain{k}", "shape": {"type": "cylinder"}, "tags": ["particle"],
-                    "to_world": pose(axis_rot, (radius, radius, length),
-                                     centre - axis_rot[:, 2] * length / 2),
-                    "material": _water()})
+        out.append(ObjectSpec(name=f"rain{k}", shape=shape, tags=["particle"], material=water,
+                              to_world=pose(axis_rot, (radius, radius, length),
+                                            centre - axis_rot[:, 2] * length / 2)))
     return out
 
 
 def snow_flakes(rig: RigSpec, rng: np.random.Generator, count: int, near: float, far: float,
-                size: tuple[float, float] = (0.004, 0.012)) -> list[dict]:
-    """``count`` snow flakes (white low-poly spheres) at depths in [near, far]."""
-    shape = shape_from_trimesh(_FLAKE).model_dump(mode="json")
-    material = MaterialSpec(base_color=[0.95, 0.95, 0.97], roughness=0.8).model_dump(mode="json")
-    return [{"name": f"flake{k}", "shape": shape, "tags": ["particle"], "material": material,
-             "to_world": pose(random_rotation(rng), (float(rng.uniform(*size)),) * 3,
-                              frustum_point(rig, float(rng.uniform(near, far)), rng))}
+                size: tuple[float, float] = (0.004, 0.012)) -> list[ObjectSpec]:
+    """``count`` snow flakes (white low-poly spheres) at depths in [near, far], all
+    sharing one shape and one material."""
+    shape = shape_from_trimesh(_FLAKE)
+    material = MaterialSpec(base_color=[0.95, 0.95, 0.97], roughness=0.8)
+    return [ObjectSpec(name=f"flake{k}", shape=shape, tags=["particle"], material=material,
+                       to_world=pose(random_rotation(rng), (float(rng.uniform(*size)),) * 3,
+                                     frustum_point(rig, float(rng.uniform(near, far)), rng)))
             for k in range(count)]
 
 
 def lens_droplets(rig: RigSpec, rng: np.random.Generator, per_view: int,
                   distance: tuple[float, float] = (0.02, 0.05),
-                  radius: tuple[float, float] = (0.001, 0.004)) -> list[dict]:
+                  radius: tuple[float, float] = (0.001, 0.004)) -> list[ObjectSpec]:
     """Water drops just in front of each camera (``view0`` / ``view1`` objects)."""
     out = []
     for view in (0, 1):
@@ -75,9 +79,9 @@ def lens_droplets(rig: RigSpec, rng: np.random.Generator, per_view: int,
             z = float(rng.uniform(*distance))
             p = frustum_point(rig, z, rng, margin=0.05) + centre
             r = float(rng.uniform(*radius))
-            out.append({"name": f"droplet{view}_{k}", "shape": {"type": "sphere"},
-                        "tags": ["particle", f"view{view}"], "material": _water(),
-                        "to_world": pose(None, (r, r, r), p)})
+            out.append(ObjectSpec(name=f"droplet{view}_{k}", shape=ShapeSpec(type="sphere"),
+                                  tags=["particle", f"view{view}"], material=_water(),
+                                  to_world=pose(None, (r, r, r), p)))
     return out
 
 

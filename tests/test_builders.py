@@ -31,9 +31,10 @@ from scenes.builders import (
     road,
     tree,
 )
-from scenes.builders.primitives import grid_slab
+from scenes.builders.primitives import _slab_topology, grid_slab, unit_icosphere
 from scenes.meshes import load_mesh, shape_from_trimesh
 from scenes.spec import ObjectSpec, SceneSpec
+from scenes.vectors import cross
 
 WIRE_R = radius_for_pixel_width(0.5, 20.0, 1000.0)  # 5 mm: half a pixel wide at 20 m
 
@@ -97,6 +98,38 @@ def test_same_seed_same_mesh_other_seed_other_mesh(which):
     a, b, c = vertices(7), vertices(7), vertices(8)
     np.testing.assert_array_equal(a, b)
     assert a.shape != c.shape or not np.array_equal(a, c)
+
+
+def test_cached_topology_and_spheres_do_not_leak_between_calls():
+    """grid_slab reuses one topology per solid pattern and superellipsoids one icosphere
+    per level: the meshes are the same as computed afresh, and callers get their own
+    arrays."""
+    ring = np.array([[1, 1, 1], [1, 0, 1], [1, 1, 1]], bool)  # a frame round a hole
+    first = grid_slab(np.arange(4.0), np.arange(4.0), ring, 0.0, 1.0)
+    first.faces[:] = 0  # a caller editing its mesh
+    xs, zs = np.array([-2.0, -1.5, 0.25, 3.0]), np.array([0.0, 0.1, 0.2, 0.9])
+    cached = grid_slab(xs, zs, ring, -0.3, 0.02)
+    _slab_topology.cache_clear()
+    fresh = grid_slab(xs, zs, ring, -0.3, 0.02)
+    assert cached.vertices.tobytes() == fresh.vertices.tobytes()
+    assert cached.faces.tobytes() == fresh.faces.tobytes()
+    assert_valid(MeshPart("frame", cached, "metal"))
+    vertices, faces = unit_icosphere(2)
+    vertices[:], faces[:] = 0.0, 0
+    sphere = trimesh.creation.icosphere(subdivisions=2)
+    again = unit_icosphere(2)
+    np.testing.assert_array_equal(again[0], sphere.vertices)
+    np.testing.assert_array_equal(again[1], sphere.faces)
+
+
+def test_cross_is_numpys_bit_for_bit():
+    rng = np.random.default_rng(4)
+    for shape_a, shape_b in (((3,), (3,)), ((64, 3), (64, 3)), ((4, 5, 3), (3,)),
+                             ((3,), (7, 3))):
+        a = rng.normal(size=shape_a) * 10.0 ** rng.uniform(-6, 6, shape_a)
+        b = rng.normal(size=shape_b) * 10.0 ** rng.uniform(-6, 6, shape_b)
+        ours, numpys = cross(a, b), np.cross(a, b)
+        assert ours.shape == numpys.shape and ours.tobytes() == numpys.tobytes()
 
 
 def test_thin_tags():

@@ -61,6 +61,21 @@ def test_sampling_is_deterministic_and_uses_no_global_rng(family):
     assert random.getstate() == py_state
 
 
+@pytest.mark.parametrize("family", sorted(FAMILIES))
+def test_typed_samples_equal_their_json_read_back(family):
+    """The samplers build the typed scene (meshes as arrays); its JSON read back through the
+    list path of validation is the same scene, and writes the same bytes."""
+    cfg = small(family, fog=0.5, rain=0.5, snow=0.5, droplets=0.5)
+    for index in (1, 2):
+        spec, _ = sample_scene(cfg, seed=8, index=index)
+        meshes = [o.shape for o in spec.objects if o.shape.type == "mesh"]
+        assert all(isinstance(m.vertices, np.ndarray) and m.vertices.dtype == np.float64
+                   and m.faces.dtype == np.int64 for m in meshes)
+        text = spec.to_json()
+        again = SceneSpec.from_dict(json.loads(text))
+        assert again == spec and again.to_json() == text
+
+
 def test_same_seed_gives_byte_identical_samples(tmp_path):
     cfg = small("flying")
     spec, _ = sample_scene(cfg, seed=1, index=2)

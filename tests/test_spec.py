@@ -110,3 +110,63 @@ def test_mesh_files_load_and_corrupt_ones_fail(tmp_path):
         load_mesh(ShapeSpec(type="mesh", path="bad.ply"), tmp_path)
     with pytest.raises(SpecError, match="index vertices that do not exist"):
         load_mesh(ShapeSpec(type="mesh", vertices=[[0, 0, 0]] * 3, faces=[[0, 1, 5]]), None)
+
+
+def _mesh_scene(vertices, faces) -> dict:
+    return scene_dict(rig_dict(), [{"name": "tri", "shape": {"type": "mesh", "vertices": vertices,
+                                                             "faces": faces}}])
+
+
+def test_inline_meshes_are_read_only_arrays_dumped_as_the_lists_they_came_from():
+    vertices, faces = [[0, 0, 5], [1.5, 0, 5], [0, -1e-300, 5.25]], [[0, 1, 2], [2, 1, 0]]
+    spec = SceneSpec.from_dict(_mesh_scene(vertices, faces))
+    shape = spec.objects[0].shape
+    assert shape.vertices.dtype == np.float64 and shape.vertices.shape == (3, 3)
+    assert shape.faces.dtype == np.int64 and shape.faces.shape == (2, 3)
+    with pytest.raises(ValueError, match="read-only"):
+        shape.vertices[0, 0] = 1.0
+    dumped = spec.to_dict()["objects"][0]["shape"]
+    assert dumped["vertices"] == vertices and dumped["faces"] == faces
+    assert [type(x) for row in dumped["vertices"] for x in row] == [float] * 9
+    assert [type(x) for row in dumped["faces"] for x in row] == [int] * 6
+    # numpy in (any float / int dtype, any layout): the same spec, the same JSON
+    from_arrays = ShapeSpec(type="mesh", vertices=np.asfortranarray(vertices, np.float64),
+                            faces=np.asarray(faces, np.int32))
+    assert from_arrays == shape and from_arrays.model_dump(mode="json") == dumped
+    assert shape.model_copy() == shape and shape.model_copy(deep=True) == shape
+    moved = ShapeSpec(type="mesh", vertices=np.add(vertices, [0, 0, 1e-12]), faces=faces)
+    assert moved != shape and ShapeSpec(type="mesh", vertices=vertices, faces=faces[:1]) != shape
+    # the model holds its own copy: changing the input array later changes nothing
+    source = np.array(vertices, np.float64)
+    held = ShapeSpec(type="mesh", vertices=source, faces=faces)
+    source[0, 0] = 9.0
+    assert held.vertices[0, 0] == 0.0
+
+
+@pytest.mark.parametrize("vertices,faces,message", [
+    ([[0, 0, 5], [1, 0, 5], [0, False, 5]], [[0, 1, 2]],
+     r"objects\[0\]\.shape\.vertices: \[2\]\[1\] must be a number, not bool"),
+    ([[0, 0, 5], [1, 0, "5"], [0, 1, 5]], [[0, 1, 2]],
+     r"objects\[0\]\.shape\.vertices: \[1\]\[2\] must be a number, not str"),
+    ([[0, 0, 5], [1, 0, 5], [0, 1, 5]], [[0, 1, "2"]],
+     r"objects\[0\]\.shape\.faces: \[0\]\[2\] must be an integer, not str"),
+    ([[0, 0, 5], [1, 0, 5], [0, 1]], [[0, 1, 2]], r"objects\[0\]\.shape\.vertices: .*3-element"),
+    ([[0, 0, 5], [1, 0, 5], [0, 1, None]], [[0, 1, 2]], r"shape\.vertices: must hold numbers"),
+    ([[0, 0, 5], [1, 0, 5], [0, 1, float("nan")]], [[0, 1, 2]], r"shape\.vertices: .*finite"),
+    ([[0, 0, 5], [1, 0, 5], [0, 1, 5]], [[0, 1, 2.5]], r"shape\.faces: must hold integers"),
+    ([[0, 0, 5], [1, 0, 5], [0, 1, 5]], 7, r"shape\.faces: must be a list of 3-element rows"),
+], ids=["bool", "string", "string-face", "short-row", "null", "nan", "fractional-face",
+        "scalar"])
+def test_bad_inline_meshes_name_the_field(vertices, faces, message):
+    with pytest.raises(SpecError, match=message) as info:
+        SceneSpec.from_dict(_mesh_scene(vertices, faces), source="scene.json")
+    assert "\n" not in str(info.value)
+
+
+def test_bool_and_text_arrays_are_refused():
+    with pytest.raises(ValueError, match="must hold numbers, not bool"):
+        ShapeSpec(type="mesh", vertices=np.ones((3, 3), bool), faces=[[0, 1, 2]])
+    with pytest.raises(ValueError, match="must hold numbers"):
+        ShapeSpec(type="mesh", vertices=np.full((3, 3), "1"), faces=[[0, 1, 2]])
+    with pytest.raises(ValueError, match="must hold numbers"):
+        ShapeSpec(type="mesh", vertices=np.zeros((3, 3)), faces=np.zeros((1, 3), object))

@@ -84,7 +84,7 @@ def test_pool_draws_are_seeded_recorded_and_change_only_textures(config):
             assert r["file"] == f"textures/{r['sha256'][:16]}{Path(r['source']).suffix}"
         assert len({r["source"] for r in records}) == len(records)  # none twice in a sample
         base, _ = sample_scene(plain, seed=7, index=index)
-        eligible = [o for o in base.objects if takes_photo(o.model_dump(mode="json"))]
+        eligible = [o for o in base.objects if takes_photo(o)]
         assert len(records) == min(3, len(eligible))  # probability 1, three photos
         for a, b in zip(spec.objects, base.objects, strict=True):  # the rest is unchanged
             assert (a.name, a.shape, a.to_world, a.tags) == (b.name, b.shape, b.to_world, b.tags)

@@ -16,7 +16,7 @@ from scipy.interpolate import CubicSpline
 
 from scenes.builders.fences import perforated_panel
 from scenes.builders.parts import MeshPart
-from scenes.builders.primitives import superellipsoid
+from scenes.builders.primitives import superellipsoid, unit_icosphere
 
 PRIMITIVES = ("box", "sphere", "cylinder", "torus")
 #: Kinds whose walls are a few percent of ``size`` thick: tagged ``"thin"``.
@@ -124,11 +124,11 @@ def _spline_extrusion(rng: np.random.Generator, size: float) -> trimesh.Trimesh:
 def _blob(rng: np.random.Generator, size: float) -> trimesh.Trimesh:
     """An icosphere whose radius follows a smooth positive field over the directions
     (star-shaped, so closed and free of self-intersections), on random semi-axes."""
-    sphere = trimesh.creation.icosphere(subdivisions=3)
-    n = sphere.vertices / np.linalg.norm(sphere.vertices, axis=1, keepdims=True)
+    vertices, faces = unit_icosphere(3)
+    n = vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
     r = _radial_field(n, rng, 6, 3.0, 0.7)
     v = n * (r / r.max())[:, None] * (size / 2.0 * rng.uniform(0.5, 1.0, 3))
-    return trimesh.Trimesh(v, sphere.faces, process=False)
+    return trimesh.Trimesh(v, faces, process=False)
 
 
 def _lathe(profile: np.ndarray, poles: tuple[float, float], sections: int = 32

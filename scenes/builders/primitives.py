@@ -2,15 +2,23 @@
 
 Every function returns a watertight ``trimesh.Trimesh`` with outward winding (positive
 volume), built without merging or reordering vertices so that outputs are reproducible.
-Units: metres.
+What depends only on a primitive's topology (tube faces, a grid slab's quads per solid
+pattern, the unit icospheres) is computed once and reused. Units: metres.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import cache, lru_cache
 
 import numpy as np
 import trimesh
+
+from scenes.vectors import cross
+
+#: The unit axes x, y, z as rows (read-only).
+_AXES = np.eye(3)
+_AXES.flags.writeable = False
 
 
 def _mesh(vertices: np.ndarray, faces: np.ndarray) -> trimesh.Trimesh:
@@ -49,34 +57,51 @@ def tube(path: np.ndarray, radius: float | np.ndarray, sides: int = 12) -> trime
     """
     path = np.asarray(path, np.float64)
     n = len(path)
-    r = np.broadcast_to(np.asarray(radius, np.float64), (n,))
+    radius = np.asarray(radius, np.float64)
+    r = np.full(n, radius) if radius.ndim == 0 else np.broadcast_to(radius, (n,))
     if path.ndim != 2 or path.shape[1] != 3 or n < 2:
         raise ValueError(f"tube: path must be (N >= 2, 3), got {path.shape}")
-    if sides < 3 or not np.all(r > 0):
+    if sides < 3 or not (r > 0).all():
         raise ValueError("tube: needs sides >= 3 and radius > 0")
-    seg = np.diff(path, axis=0)
-    seg_len = np.linalg.norm(seg, axis=1)
-    if not np.all(seg_len > 0):
+    # np.diff and np.linalg.norm spelt out (the same operations, without their overhead)
+    seg = path[1:] - path[:-1]
+    seg_len = np.sqrt(np.add.reduce(seg * seg, axis=1))
+    if not (seg_len > 0).all():
         raise ValueError("tube: consecutive path points must be distinct")
     seg /= seg_len[:, None]
     if n > 2 and np.min(np.sum(seg[1:] * seg[:-1], axis=1)) <= -1.0 + 1e-9:
         raise ValueError("tube: path reverses direction")
     tangents = np.concatenate([seg[:1], seg[:-1] + seg[1:], seg[-1:]])
-    tangents /= np.linalg.norm(tangents, axis=1, keepdims=True)
+    tangents /= np.sqrt(np.add.reduce(tangents * tangents, axis=1, keepdims=True))
     normals = np.empty_like(tangents)
-    helper = np.eye(3)[np.argmin(np.abs(tangents[0]))]
-    normals[0] = np.cross(tangents[0], helper)
-    normals[0] /= np.linalg.norm(normals[0])
+    helper = _AXES[np.argmin(np.abs(tangents[0]))]
+    normals[0] = cross(tangents[0], helper)
+    normals[0] /= np.sqrt(normals[0].dot(normals[0]))
     for k in range(1, n):
         nk = _minimal_rotation(normals[k - 1], tangents[k - 1], tangents[k])
         nk -= np.dot(nk, tangents[k]) * tangents[k]
-        normals[k] = nk / np.linalg.norm(nk)
-    binormals = np.cross(tangents, normals)
-    theta = 2.0 * np.pi * np.arange(sides) / sides
-    ring = (np.cos(theta)[None, :, None] * normals[:, None, :]
-            + np.sin(theta)[None, :, None] * binormals[:, None, :])
+        normals[k] = nk / np.sqrt(nk.dot(nk))
+    binormals = cross(tangents, normals)
+    cos, sin = _ring_angles(sides)
+    ring = cos[None, :, None] * normals[:, None, :] + sin[None, :, None] * binormals[:, None, :]
     vertices = (path[:, None, :] + r[:, None, None] * ring).reshape(-1, 3)
     vertices = np.concatenate([vertices, path[[0, -1]]])
+    return _mesh(vertices, _tube_faces(n, sides).copy())
+
+
+@cache
+def _ring_angles(sides: int) -> tuple[np.ndarray, np.ndarray]:
+    """Cosines and sines of a tube ring's ``sides`` angles (read-only)."""
+    theta = 2.0 * np.pi * np.arange(sides) / sides
+    cos, sin = np.cos(theta), np.sin(theta)
+    cos.flags.writeable = sin.flags.writeable = False
+    return cos, sin
+
+
+@lru_cache(maxsize=256)
+def _tube_faces(n: int, sides: int) -> np.ndarray:
+    """(2 * (n - 1) * sides + 2 * sides, 3) faces of a :func:`tube` of ``n`` rings: the
+    sides, then the start and end caps (read-only; the same for every such tube)."""
     k, j = np.meshgrid(np.arange(n - 1), np.arange(sides), indexing="ij")
     a = k * sides + j
     b = k * sides + (j + 1) % sides
@@ -87,7 +112,9 @@ def tube(path: np.ndarray, radius: float | np.ndarray, sides: int = 12) -> trime
     caps_start = np.stack([np.full(sides, start), (js + 1) % sides, js], 1)
     last = (n - 1) * sides
     caps_end = np.stack([np.full(sides, end), last + js, last + (js + 1) % sides], 1)
-    return _mesh(vertices, np.concatenate([side_faces, caps_start, caps_end]))
+    faces = np.concatenate([side_faces, caps_start, caps_end]).astype(np.int64)
+    faces.flags.writeable = False
+    return faces
 
 
 def box(lo: Sequence[float], hi: Sequence[float]) -> trimesh.Trimesh:
@@ -121,46 +148,64 @@ def grid_slab(xs: np.ndarray, zs: np.ndarray, solid: np.ndarray, y0: float, y1: 
                          "len(zs)-1)")
     if not y1 > y0 or not solid.any():
         raise ValueError("grid_slab: needs y0 < y1 and at least one solid cell")
+    quads, axis, sign, used, inverse = _slab_topology(nx, nz, solid.tobytes())
+    front = np.empty(((nx + 1) * (nz + 1), 3))  # grid vertex i * (nz + 1) + k at y0
+    front[:, 0] = np.repeat(xs, nz + 1)
+    front[:, 1] = y0
+    front[:, 2] = np.tile(zs, nx + 1)
+    vertices = np.concatenate([front, front + np.array([0.0, y1 - y0, 0.0])])
+    p = vertices[quads]
+    normal = cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    flip = normal[np.arange(len(quads)), axis] * sign < 0  # quad wound inwards: reverse it
+    quads = np.where(flip[:, None], quads[:, ::-1], quads)
+    faces = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    return _mesh(vertices[used], inverse[faces])
+
+
+@lru_cache(maxsize=4096)
+def _slab_topology(nx: int, nz: int, solid_bytes: bytes) -> tuple[np.ndarray, ...]:
+    """The quads of :func:`grid_slab` over the (nx, nz) bool cells ``solid_bytes``: (Q, 4)
+    vertex indices (front grid vertex ``i * (nz + 1) + k``, the back grid after it), each
+    quad's outward normal as an axis (0 x, 1 y, 2 z) and a sign, and the vertices used
+    (bool) with their index among those used. Read-only; one computation per pattern
+    (facades, boxes and frames repeat theirs)."""
+    solid = np.frombuffer(solid_bytes, bool).reshape(nx, nz)
     diag = solid[:-1, :-1] & solid[1:, 1:] & ~solid[1:, :-1] & ~solid[:-1, 1:]
     anti = solid[1:, :-1] & solid[:-1, 1:] & ~solid[:-1, :-1] & ~solid[1:, 1:]
     if diag.any() or anti.any():
         raise ValueError("grid_slab: solid cells touch only at a corner")
-    gx, gz = np.meshgrid(xs, zs, indexing="ij")
-    front = np.stack([gx, np.full_like(gx, y0), gz], -1).reshape(-1, 3)
-    vertices = np.concatenate([front, front + np.array([0.0, y1 - y0, 0.0])])
-    off = len(front)
+    off = (nx + 1) * (nz + 1)
 
     def vid(i: np.ndarray, k: np.ndarray) -> np.ndarray:
         return i * (nz + 1) + k
 
-    quads, outward = [], []
+    quads, axes, signs = [], [], []
     i, k = np.nonzero(solid)
     cell = np.stack([vid(i, k), vid(i + 1, k), vid(i + 1, k + 1), vid(i, k + 1)], 1)
     quads += [cell, cell + off]
-    outward += [np.tile([0.0, -1.0, 0.0], (len(cell), 1)), np.tile([0.0, 1.0, 0.0],
-                                                                   (len(cell), 1))]
-    padded = np.pad(solid, 1)
+    axes.append(np.full(2 * len(cell), 1))
+    signs.append(np.repeat([-1.0, 1.0], len(cell)))
+    padded = np.zeros((nx + 2, nz + 2), bool)
+    padded[1:-1, 1:-1] = solid
     # walls on x grid lines: between padded cells (i, k+1) and (i+1, k+1), line x = xs[i]
     i, k = np.nonzero(padded[:-1, 1:-1] != padded[1:, 1:-1])
     e0, e1 = vid(i, k), vid(i, k + 1)
     quads.append(np.stack([e0, e1, e1 + off, e0 + off], 1))
-    sign = np.where(padded[i, k + 1], 1.0, -1.0)
-    outward.append(np.stack([sign, 0 * sign, 0 * sign], 1))
+    axes.append(np.zeros(len(i), int))
+    signs.append(np.where(padded[i, k + 1], 1.0, -1.0))
     # walls on z grid lines: between padded cells (i+1, k) and (i+1, k+1), line z = zs[k]
     i, k = np.nonzero(padded[1:-1, :-1] != padded[1:-1, 1:])
     e0, e1 = vid(i, k), vid(i + 1, k)
     quads.append(np.stack([e0, e1, e1 + off, e0 + off], 1))
-    sign = np.where(padded[i + 1, k], 1.0, -1.0)
-    outward.append(np.stack([0 * sign, 0 * sign, sign], 1))
-    quads_a, outward_a = np.concatenate(quads), np.concatenate(outward)
-    p = vertices[quads_a]
-    normal = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    flip = np.sum(normal * outward_a, axis=1) < 0
-    quads_a[flip] = quads_a[flip][:, ::-1]
-    faces = np.concatenate([quads_a[:, [0, 1, 2]], quads_a[:, [0, 2, 3]]])
-    mesh = _mesh(vertices, faces)
-    mesh.remove_unreferenced_vertices()
-    return mesh
+    axes.append(np.full(len(i), 2))
+    signs.append(np.where(padded[i + 1, k], 1.0, -1.0))
+    quads_a = np.concatenate(quads)
+    used = np.zeros(2 * off, bool)  # the grid vertices some face uses, in order
+    used[quads_a] = True
+    out = (quads_a, np.concatenate(axes), np.concatenate(signs), used, np.cumsum(used) - 1)
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def superellipsoid(semi_axes: Sequence[float], exponent: float, subdivisions: int = 4
@@ -177,10 +222,22 @@ def superellipsoid(semi_axes: Sequence[float], exponent: float, subdivisions: in
     s = np.asarray(semi_axes, np.float64)
     if s.shape != (3,) or not np.all(s > 0) or exponent < 2:
         raise ValueError("superellipsoid: needs 3 positive semi-axes and exponent >= 2")
-    sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
-    u = np.asarray(sphere.vertices)
+    u, faces = unit_icosphere(subdivisions)
     scale = np.sum(np.abs(u / s) ** exponent, axis=1) ** (-1.0 / exponent)
-    return _mesh(u * scale[:, None], sphere.faces)
+    return _mesh(u * scale[:, None], faces)
+
+
+def unit_icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
+    """(V, 3) float64 vertices and (F, 3) int64 faces of trimesh's icosphere of radius 1
+    at ``subdivisions`` (fresh copies of arrays computed once per level)."""
+    vertices, faces = _icosphere_arrays(subdivisions)
+    return vertices.copy(), faces.copy()
+
+
+@cache
+def _icosphere_arrays(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
+    return np.array(sphere.vertices, np.float64), np.array(sphere.faces, np.int64)
 
 
 def rotation_z(angle: float) -> np.ndarray:

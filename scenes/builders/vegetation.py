@@ -9,6 +9,7 @@ import trimesh
 from scenes.builders.flying import smooth_warp
 from scenes.builders.parts import MeshPart
 from scenes.builders.primitives import merge, superellipsoid, transformed, translation, tube
+from scenes.vectors import cross
 
 _BEND = 0.08  # lateral wander of a branch's inner points, as a fraction of its length
 _POINTS = 4  # centreline points per branch
@@ -24,7 +25,7 @@ def _child_directions(rng: np.random.Generator, d: np.ndarray, n: int, spread: f
                       tropism: float) -> list[np.ndarray]:
     """``n`` unit directions about ``spread`` radians off ``d``, spread evenly around it."""
     u = _perpendicular(d, np.eye(3)[np.argmin(np.abs(d))])
-    w = np.cross(d, u)
+    w = cross(d, u)
     out = []
     start = rng.uniform(0.0, 2.0 * np.pi)
     for i in range(n):

@@ -1,9 +1,10 @@
-"""Scene families: seeded samplers ``(FamilyConfig, rng) -> (scene dict, parameters)``.
+"""Scene families: seeded samplers ``(FamilyConfig, rng) -> (SceneSpec, parameters)``.
 
 :func:`sample_scene` makes sample ``index`` of a corpus a pure function of
 (config, dataset seed, index): its generator is ``default_rng([seed, index])``; a
 miscalibrated rig comes from a stream of its own (:mod:`scenes.families.miscalibration`).
 texture pool (``textures``) draws from ``default_rng([seed, index, POOL_STREAM])``.
+The samplers build the typed scene directly (meshes as numpy arrays), validated once.
 """
 
 from __future__ import annotations
@@ -11,14 +12,16 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from pydantic import ValidationError
 
+from scenes.errors import SpecError
 from scenes.families import flying, indoor, street
 from scenes.families.config import FamilyConfig, load_family_config
 from scenes.families.miscalibration import sample_miscalibration
 from scenes.families.texture_pool import POOL_STREAM, draw_pool_textures
-from scenes.spec import SceneSpec
+from scenes.spec import SceneSpec, format_validation_error
 
-FAMILIES: dict[str, Callable[[FamilyConfig, np.random.Generator], tuple[dict, dict]]] = {
+FAMILIES: dict[str, Callable[[FamilyConfig, np.random.Generator], tuple[SceneSpec, dict]]] = {
     "flying": flying.sample, "street": street.sample, "indoor": indoor.sample,
 }
 
@@ -27,20 +30,29 @@ def sample_scene(cfg: FamilyConfig, seed: int, index: int) -> tuple[SceneSpec, d
     """Sample ``index`` of family ``cfg.family`` for dataset ``seed``: (spec, parameters).
 
     With a texture pool, ``parameters["textures"]`` records the photos placed
-    (:func:`scenes.families.texture_pool.draw_pool_textures`).
+    (:func:`scenes.families.texture_pool.draw_pool_textures`). A scene the config makes
+    invalid raises :class:`SpecError` ``"<family>[<index>]: <field>: <why>"``.
     """
+    try:
+        return _sample(cfg, seed, index)
+    except ValidationError as exc:
+        raise SpecError(format_validation_error(exc, f"{cfg.family}[{index}]")) from None
+
+
+def _sample(cfg: FamilyConfig, seed: int, index: int) -> tuple[SceneSpec, dict]:
     rng = np.random.default_rng([seed, index])
-    scene, params = FAMILIES[cfg.family](cfg, rng)
+    spec, params = FAMILIES[cfg.family](cfg, rng)
+    objects = list(spec.objects)
     if cfg.textures is not None:
         pool_rng = np.random.default_rng([seed, index, POOL_STREAM])
-        params["textures"] = draw_pool_textures(scene["objects"], cfg.textures, pool_rng)
-    scene["render"]["seed"] = int(rng.integers(0, 2**31 - 1))
-    scene["render"]["denoise"] = cfg.denoise
+        params["textures"] = draw_pool_textures(objects, cfg.textures, pool_rng)
+    render = spec.render.updated(seed=int(rng.integers(0, 2**31 - 1)), denoise=cfg.denoise)
+    rig = spec.rig
     if cfg.miscalibration is not None and (
             m := sample_miscalibration(cfg.miscalibration, seed, index)) is not None:
-        scene["rig"]["miscalibration"] = m
+        rig = rig.updated(miscalibration=m)
         params["miscalibration"] = m
-    return SceneSpec.from_dict(scene, source=f"{cfg.family}[{index}]"), params
+    return spec.updated(rig=rig, objects=objects, render=render), params
 
 
 __all__ = ["FAMILIES", "FamilyConfig", "load_family_config", "sample_scene"]

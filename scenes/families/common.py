@@ -13,7 +13,7 @@ from scenes.builders import MeshPart
 from scenes.families.config import FamilyConfig, MaterialMix, Range, SensorRanges, Weights
 from scenes.meshes import shape_from_trimesh
 from scenes.placement import DepthRange, depth_range
-from scenes.spec import MaterialSpec, RigSpec
+from scenes.spec import MaterialSpec, ObjectSpec, RenderSpec, RigSpec, SceneSpec
 
 
 def uniform(r: Range, rng: np.random.Generator) -> float:
@@ -101,16 +101,24 @@ def sensor(cfg: SensorRanges, rng: np.random.Generator, dark: bool = False
     return {"left": left, "right": twin}, tags
 
 
-def part_object(name: str, part: MeshPart, to_world: np.ndarray, mat: MaterialSpec) -> dict:
-    """Object dict of a builder part; ``to_world`` maps its local z-up frame to the world
+def part_object(name: str, part: MeshPart, to_world: np.ndarray, mat: MaterialSpec
+                ) -> ObjectSpec:
+    """The object of a builder part; ``to_world`` maps its local z-up frame to the world
     (e.g. ``world_pose @ Z_UP_TO_WORLD`` for a part posed in the camera frame)."""
-    return {"name": name, "shape": shape_from_trimesh(part.mesh).model_dump(mode="json"),
-            "to_world": np.asarray(to_world).tolist(),
-            "material": mat.model_dump(mode="json"), "tags": list(part.tags)}
+    return ObjectSpec(name=name, shape=shape_from_trimesh(part.mesh),
+                      to_world=np.asarray(to_world).tolist(), material=mat, tags=list(part.tags))
+
+
+def family_scene(cfg: FamilyConfig, rig: RigSpec, objects: list[ObjectSpec], lights: list[dict],
+                 extra: dict) -> SceneSpec:
+    """A family sample's scene: the config's render settings, the ``extra`` keys of
+    :func:`apply_weather` (``fog``, ``sensor``)."""
+    return SceneSpec(rig=rig, objects=objects, lights=lights,
+                     render=RenderSpec(spp=cfg.spp, max_depth=cfg.max_depth), **extra)
 
 
 def apply_weather(cfg: FamilyConfig, rig: RigSpec, rng: np.random.Generator, depths: DepthRange,
-                  objects: list[dict], lights: list[dict], lamps: list[np.ndarray],
+                  objects: list[ObjectSpec], lights: list[dict], lamps: list[np.ndarray],
                   headlights: list[tuple[np.ndarray, np.ndarray]]) -> tuple[dict, dict]:
     """Draw the conditions; extend ``objects`` / replace ``lights`` in place.
 

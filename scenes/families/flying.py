@@ -14,6 +14,7 @@ import numpy as np
 from scenes.builders import Z_UP_TO_WORLD, flying_shape
 from scenes.families.common import (
     apply_weather,
+    family_scene,
     integer,
     material,
     part_object,
@@ -24,7 +25,7 @@ from scenes.families.common import (
 from scenes.families.config import FAR_FRACTION, FamilyConfig, Range
 from scenes.material_library import matte_plastic
 from scenes.placement import DepthRange, frustum_point, half_extent_at, pose, random_rotation
-from scenes.spec import RigSpec
+from scenes.spec import ObjectSpec, RigSpec, SceneSpec, ShapeSpec
 
 
 def log_uniform(r: Range, rng: np.random.Generator) -> float:
@@ -41,16 +42,16 @@ def object_depth(cfg: FamilyConfig, rig: RigSpec, depths: DepthRange,
     return log_uniform(Range(low=depths.near, high=depths.far), rng)
 
 
-def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[dict, dict]:
-    """One scene dict and its manifest parameters."""
+def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[SceneSpec, dict]:
+    """One scene and its manifest parameters."""
     rig = sample_rig(cfg, rng)
     depths = target_depths(cfg, rig)
     far = depths.far * FAR_FRACTION  # >= near (config validation)
     x0, x1, y0, y1 = half_extent_at(rig, far)
-    objects = [{"name": "backdrop", "shape": {"type": "rectangle"},
-                "to_world": pose(None, ((x1 - x0) * 0.6, (y1 - y0) * 0.6, 1.0),
-                                 ((x0 + x1) / 2, (y0 + y1) / 2, far)),
-                "material": matte_plastic(rng, True).model_dump(mode="json")}]
+    objects = [ObjectSpec(name="backdrop", shape=ShapeSpec(type="rectangle"),
+                          to_world=pose(None, ((x1 - x0) * 0.6, (y1 - y0) * 0.6, 1.0),
+                                        ((x0 + x1) / 2, (y0 + y1) / 2, far)),
+                          material=matte_plastic(rng, True))]
     n = integer(cfg.flying.objects, rng)
     for k in range(n):
         # depth log-uniform (or uniform in disparity) over the range; size a log-uniform
@@ -66,9 +67,9 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[dict, dict]:
         if rng.random() < cfg.flying.thin_fraction:
             r, length = size * 0.02, size * 1.8
             rot = random_rotation(rng)  # the cylinder's axis is its local z, z in [0, 1]
-            objects.append({"name": f"rod{k}", "shape": {"type": "cylinder"}, "tags": ["thin"],
-                            "to_world": pose(rot, (r, r, length), centre - rot[:, 2] * length / 2),
-                            "material": mat.model_dump(mode="json")})
+            objects.append(ObjectSpec(name=f"rod{k}", shape=ShapeSpec(type="cylinder"),
+                                      tags=["thin"], material=mat, to_world=pose(
+                                          rot, (r, r, length), centre - rot[:, 2] * length / 2)))
             continue
         part = flying_shape(rng=rng, size=1.0)[0]
         placement = np.asarray(pose(random_rotation(rng), (size,) * 3, centre))
@@ -79,6 +80,4 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[dict, dict]:
                        "intensity": float(rng.uniform(2, 8)) * depths.near**2})
     lamps = [frustum_point(rig, float(rng.uniform(depths.near, far)), rng) for _ in range(3)]
     extra, params = apply_weather(cfg, rig, rng, depths, objects, lights, lamps, [])
-    scene = {"rig": rig.model_dump(mode="json"), "objects": objects, "lights": lights,
-             "render": {"spp": cfg.spp, "max_depth": cfg.max_depth}, **extra}
-    return scene, {"objects": n, **params}
+    return family_scene(cfg, rig, objects, lights, extra), {"objects": n, **params}

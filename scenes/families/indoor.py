@@ -20,6 +20,7 @@ from scenes import material_library as lib
 from scenes.families.common import (
     apply_weather,
     choose,
+    family_scene,
     integer,
     material,
     sample_rig,
@@ -40,7 +41,7 @@ from scenes.families.rooms import (
     window_depths,
     window_pieces,
 )
-from scenes.spec import MaterialSpec, RigSpec
+from scenes.spec import MaterialSpec, ObjectSpec, RigSpec, SceneSpec, ShapeSpec
 
 #: Tries to place one item before it is left out.
 TRIES = 12
@@ -54,7 +55,7 @@ class _Scene:
 
     def __init__(self, room: Room, rig: RigSpec, near: float, far: float):
         self.room, self.rig, self.near, self.far = room, rig, near, far
-        self.objects: list[dict] = []
+        self.objects: list[ObjectSpec] = []
         self.footprints: list[np.ndarray] = []
         self.used: dict[int, list[tuple[float, float, float, float]]] = {
             i: [] for i in range(len(room.walls))}
@@ -79,10 +80,10 @@ class _Scene:
         to_world = self.room.to_camera @ placement @ piece.matrix
         if piece.shape == "rectangle" and mat.texture is not None:
             sides = 2.0 * np.linalg.norm(to_world[:3, :2], axis=0)  # UV [0, 1] spans [-1, 1]
-            mat = mat.model_copy(update={"texture_repeat": [float(x) for x in sides / TILE_M]})
-        self.objects.append({"name": name, "shape": {"type": piece.shape},
-                             "to_world": to_world.tolist(),
-                             "material": mat.model_dump(mode="json"), "tags": list(piece.tags)})
+            mat = mat.updated(texture_repeat=[float(x) for x in sides / TILE_M])
+        self.objects.append(ObjectSpec(name=name, shape=ShapeSpec(type=piece.shape),
+                                       to_world=to_world.tolist(), material=mat,
+                                       tags=list(piece.tags)))
 
     def camera_point(self, p: np.ndarray) -> np.ndarray:
         return (self.room.to_camera @ [*p, 1.0])[:3]
@@ -351,8 +352,8 @@ def _things(s: _Scene, cfg: FamilyConfig, rng: np.random.Generator) -> int:
     return count
 
 
-def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[dict, dict]:
-    """One scene dict and its manifest parameters."""
+def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[SceneSpec, dict]:
+    """One scene and its manifest parameters."""
     rig = sample_rig(cfg, rng)
     depths = target_depths(cfg, rig)
     p = cfg.indoor
@@ -389,8 +390,7 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[dict, dict]:
                 "intensity": float(rng.uniform(0.3, 2.0))} for lamp in s.lamps] + s.outdoor
     extra, params = apply_weather(cfg, rig, rng, depths, s.objects, lights,
                                   ceiling_lamps + s.lamps, [])
-    scene = {"rig": rig.model_dump(mode="json"), "objects": s.objects, "lights": lights,
-             "render": {"spp": cfg.spp, "max_depth": cfg.max_depth}, **extra}
+    scene = family_scene(cfg, rig, s.objects, lights, extra)
     x0, x1, _, y1 = room.bounds()
     return scene, {"layout": room.kind, "room_width_m": x1 - x0, "room_depth_m": y1,
                    "room_height_m": room.height, "camera_height_m": room.camera_height,

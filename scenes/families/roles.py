@@ -81,7 +81,7 @@ def sized(mat: MaterialSpec, role: str, mesh: trimesh.Trimesh) -> MaterialSpec:
     if role not in TILE_M or mat.texture is None:
         return mat
     extent = max(float(np.ptp(np.asarray(mesh.vertices), axis=0).max()), 1e-6)
-    return mat.model_copy(update={"texture_repeat": extent / TILE_M[role]})
+    return mat.updated(texture_repeat=extent / TILE_M[role])
 
 
 def role_material(role: str, rng: np.random.Generator, wet: bool = False,

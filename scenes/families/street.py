@@ -34,6 +34,7 @@ from scenes.builders import (
 from scenes.families.common import (
     apply_weather,
     choose,
+    family_scene,
     integer,
     part_object,
     sample_rig,
@@ -44,7 +45,7 @@ from scenes.families.config import CAR_HALF_DIAGONAL, FAR_FRACTION, FamilyConfig
 from scenes.families.pieces import Piece, block, rod, scaled, upright
 from scenes.families.roles import role_material, sized
 from scenes.placement import half_extent_at
-from scenes.spec import MaterialSpec
+from scenes.spec import MaterialSpec, ObjectSpec, SceneSpec, ShapeSpec
 from scenes.weather import daylight
 
 #: Across-street depth (m) of the buildings lining the street.
@@ -135,8 +136,8 @@ def _sign(rng: np.random.Generator) -> tuple[list[Piece], float]:
     return pieces, height
 
 
-def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[dict, dict]:
-    """One scene dict and its manifest parameters."""
+def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[SceneSpec, dict]:
+    """One scene and its manifest parameters."""
     rig = sample_rig(cfg, rng)
     depths = target_depths(cfg, rig)
     p = cfg.street
@@ -158,7 +159,7 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[dict, dict]:
     street_to_world = Z_UP_TO_WORLD.copy()
     street_to_world[:3, 3] = Z_UP_TO_WORLD[:3, :3] @ [0.0, 0.0, -h]
 
-    objects: list[dict] = []
+    objects: list[ObjectSpec] = []
 
     def add(name: str, built, placement: np.ndarray) -> None:
         """Builder parts as objects, one material per role for this call."""
@@ -175,10 +176,10 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[dict, dict]:
             if piece.role not in mats:
                 mats[piece.role] = (lib.matte_plastic(rng, True) if piece.role == "plastic"
                                     else role_material(piece.role, rng))
-            objects.append({"name": f"{name}_{j}", "shape": {"type": piece.shape},
-                            "to_world": (street_to_world @ placement @ piece.matrix).tolist(),
-                            "material": mats[piece.role].model_dump(mode="json"),
-                            "tags": list(piece.tags)})
+            objects.append(ObjectSpec(
+                name=f"{name}_{j}", shape=ShapeSpec(type=piece.shape),
+                to_world=(street_to_world @ placement @ piece.matrix).tolist(),
+                material=mats[piece.role], tags=list(piece.tags)))
 
     add("road", road(length=far, road_width=2 * road_half, kerb_width=KERB,
                      sidewalk_width=side - road_half - KERB), np.eye(4))
@@ -302,8 +303,7 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[dict, dict]:
     heads = [(np.array([x, h - 0.7, y - 2.3 * np.sign(x)]),
               np.array([x, h, y - 20 * np.sign(x)])) for x, y in cars]
     extra, params = apply_weather(cfg, rig, rng, depths, objects, lights, lamps, heads)
-    scene = {"rig": rig.model_dump(mode="json"), "objects": objects, "lights": lights,
-             "render": {"spp": cfg.spp, "max_depth": cfg.max_depth}, **extra}
+    scene = family_scene(cfg, rig, objects, lights, extra)
     return scene, {"camera_height_m": h, "lanes": lanes, "lane_width_m": lane_w,
                    "parking": parking, "parked": parked, "cars": len(cars), "poles": n_poles,
                    "signs": n_signs, "trees": n_trees, "bushes": n_bushes,
@@ -314,11 +314,10 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[dict, dict]:
 
 
 def _puddle(k: int, rng: np.random.Generator, road_half: float, near: float, far: float,
-            h: float) -> dict:
+            h: float) -> ObjectSpec:
     rx, rz = float(rng.uniform(0.4, 1.2)), float(rng.uniform(0.3, 0.8))
     z = float(rng.uniform(near + rz, far - rz))
     # a disk lying on the road (normal up = -y in the camera frame), 5 mm above it
-    return {"name": f"puddle{k}", "shape": {"type": "disk"},
-            "material": lib.puddle().model_dump(mode="json"),
-            "to_world": [[rx, 0, 0, float(rng.uniform(-road_half, road_half) * 0.7)],
-                         [0, 0, -1, h - 0.005], [0, rz, 0, z], [0, 0, 0, 1]]}
+    return ObjectSpec(name=f"puddle{k}", shape=ShapeSpec(type="disk"), material=lib.puddle(),
+                      to_world=[[rx, 0, 0, float(rng.uniform(-road_half, road_half) * 0.7)],
+                                [0, 0, -1, h - 0.005], [0, rz, 0, z], [0, 0, 0, 1]])

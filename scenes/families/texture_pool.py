@@ -13,6 +13,7 @@ import numpy as np
 from scenes.families.config import TexturePool
 from scenes.material_library import HSV_SHARE, random_hsv
 from scenes.photos import copy_name, file_sha256, pool_images
+from scenes.spec import ObjectSpec
 
 #: Third seed word of the pool's generator (the sampler's is ``[seed, index]``).
 POOL_STREAM = 1
@@ -23,21 +24,20 @@ PHOTO_SCALE = (0.3, 1.5)
 PHOTO_GREY = (0.7, 1.0)
 
 
-def takes_photo(obj: dict) -> bool:
-    """Whether an object dict has a procedural texture on a diffuse or glossy surface
-    (not metal, not transmissive, not a particle): the surfaces a pool may cover."""
-    m = obj["material"]
-    return (m.get("texture") is not None and m["texture"]["type"] != "image"
-            and m.get("metallic", 0.0) <= 0.5 and m.get("transmission", 0.0) == 0.0
-            and "particle" not in obj.get("tags", []))
+def takes_photo(obj: ObjectSpec) -> bool:
+    """Whether an object has a procedural texture on a diffuse or glossy surface (not
+    metal, not transmissive, not a particle): the surfaces a pool may cover."""
+    m = obj.material
+    return (m.texture is not None and m.texture.type != "image" and m.metallic <= 0.5
+            and m.transmission == 0.0 and "particle" not in obj.tags)
 
 
-def draw_pool_textures(objects: list[dict], pool: TexturePool, rng: np.random.Generator
+def draw_pool_textures(objects: list[ObjectSpec], pool: TexturePool, rng: np.random.Generator
                        ) -> list[dict]:
     """Give each surface that :func:`takes_photo`, with probability ``pool.probability``,
     a photo of the pool that no other object of the sample shows (while unused ones
     remain), at a random scale and rotation, on a grey base colour, sometimes with a
-    colour jitter. Edits ``objects`` in place.
+    colour jitter. Replaces those objects of ``objects`` (the list is edited in place).
 
     Returns one record per photo placed: ``object`` (name), ``source`` (the pool file),
     ``sha256`` (of its bytes) and ``file`` (the copy in the sample folder,
@@ -46,7 +46,7 @@ def draw_pool_textures(objects: list[dict], pool: TexturePool, rng: np.random.Ge
     images = pool_images(pool.pool)
     unused = list(range(len(images)))
     records = []
-    for obj in objects:
+    for k, obj in enumerate(objects):
         if not takes_photo(obj) or rng.random() >= pool.probability or not unused:
             continue
         path = images[unused.pop(int(rng.integers(len(unused))))]
@@ -56,8 +56,8 @@ def draw_pool_textures(objects: list[dict], pool: TexturePool, rng: np.random.Ge
                "rotation": float(rng.uniform(-180.0, 180.0))}
         if rng.random() < HSV_SHARE:
             tex["hsv"] = random_hsv(rng)
-        obj["material"]["base_color"] = [float(rng.uniform(*PHOTO_GREY))] * 3
-        obj["material"]["texture"] = tex
-        records.append({"object": obj["name"], "source": str(path), "sha256": digest,
+        grey = [float(rng.uniform(*PHOTO_GREY))] * 3
+        objects[k] = obj.updated(material=obj.material.updated(base_color=grey, texture=tex))
+        records.append({"object": obj.name, "source": str(path), "sha256": digest,
                         "file": copy_name(path, digest)})
     return records
