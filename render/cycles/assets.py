@@ -104,8 +104,7 @@ def import_asset(path: Path | str) -> list[dict]:
             name, k = f"{obj.name}.{k}", k + 1
         names.add(name)
         spec = ObjectSpec(name=name,
-                          shape=ShapeSpec(type="mesh", vertices=vertices.tolist(),
-                                          faces=faces.tolist()),
+                          shape=ShapeSpec(type="mesh", vertices=vertices, faces=faces),
                           material=MaterialSpec(**_principled(obj)))
         out.append(spec.model_dump(mode="json", exclude_none=True))
     if not out:
