@@ -71,7 +71,7 @@ def read_photo(path: Path, field: str, sha256: str | None = None) -> np.ndarray:
 
 def photo_image(tex: ImageTexture, base: np.ndarray, base_dir: Path | None,
                 field: str) -> np.ndarray:
-    """(res, res, 3) float64 texture of an ``image`` texture over base colour ``base`` (3,).
+    """(3, res, res) float64 RGB planes of an ``image`` texture over base colour ``base`` (3,).
 
     One copy of the photo spans ``tex.scale`` in u and ``tex.scale * H / W`` in v, turned
     by ``tex.rotation`` degrees about UV (0.5, 0.5) and repeated; photo row 0 lies towards
@@ -96,8 +96,8 @@ def photo_image(tex: ImageTexture, base: np.ndarray, base_dir: Path | None,
     cols = (pu / tex.scale + 0.5) * w - 0.5
     rows = pv / tex.scale * w + h / 2 - 0.5
     img = np.stack([ndimage.map_coordinates(photo[..., k], [rows, cols], order=1,
-                                            mode="grid-wrap") for k in range(3)], -1)
-    return img * base[None, None, :]
+                                            mode="grid-wrap") for k in range(3)])
+    return img * base[:, None, None]
 
 
 @functools.lru_cache(maxsize=8)
