@@ -29,19 +29,25 @@ CHILD = r"""
 import json, sys, tempfile, time
 from pathlib import Path
 from render.pipeline import render_sample
+from scenes.families import load_family_config, sample_scene
 from scenes.spec import SceneSpec
-data = json.loads(Path(sys.argv[1]).read_text())
 w, h, spp, repeats = int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), int(sys.argv[5])
-s = w / data["rig"]["width"]
-data["rig"].update(width=w, height=h, fx=data["rig"]["fx"] * s, fy=data["rig"]["fy"] * s,
-                   cx=w / 2, cy=h / 2)
-spec = SceneSpec.from_dict(data)
+if sys.argv[1].endswith(".yaml"):  # a family config: its sample 0 at this size
+    cfg = load_family_config(Path(sys.argv[1]))
+    cfg = cfg.model_copy(update={"rig": cfg.rig.model_copy(update={"width": w, "height": h})})
+    spec = sample_scene(cfg, 0, 0)[0]
+else:
+    data = json.loads(Path(sys.argv[1]).read_text())
+    s = w / data["rig"]["width"]
+    data["rig"].update(width=w, height=h, fx=data["rig"]["fx"] * s, fy=data["rig"]["fy"] * s,
+                       cx=w / 2, cy=h / 2)
+    spec = SceneSpec.from_dict(data)
 runs = []
 warm = 0 if sys.argv[6] == "scalar" else 1  # JIT variants: a first run compiles kernels
 for k in range(repeats + warm):
     with tempfile.TemporaryDirectory() as tmp:
         st = render_sample(spec, Path(tmp) / "s", spp=spp)
-    runs.append(st.__dict__)
+    runs.append({k: v for k, v in st.__dict__.items() if k != "files"})
 print(json.dumps(runs[warm:]))
 """
 

@@ -29,7 +29,6 @@ both clipped to the part in front of the camera.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -251,25 +250,46 @@ def _mark_bounds(rig: StereoRig, bounds: np.ndarray) -> np.ndarray:
     return acc.cumsum(0).cumsum(1)[:h, :w] > 0
 
 
-def _neighbours(padded: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-    """(centre, neighbour) views, each (H, W), of (H + 2, W + 2) ``padded``, for each of
-    the 8 neighbours."""
-    h, w = padded.shape[0] - 2, padded.shape[1] - 2
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            if dy or dx:
-                yield padded[1:-1, 1:-1], padded[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
+#: The 4 neighbour offsets (dy, dx) that, each taken from both of its ends, are the 8.
+_HALF_NEIGHBOURHOOD = ((0, 1), (1, 0), (1, 1), (1, -1))
+
+
+def _ends(shape: tuple[int, int], dy: int, dx: int) -> tuple[tuple, tuple]:
+    """Index slices of the first and second ends of the neighbour pairs (y, x),
+    (y + dy, x + dx) that fit in a grid of ``shape``."""
+    h, w = shape
+    return ((slice(0, h - dy), slice(max(0, -dx), w - max(0, dx))),
+            (slice(dy, h), slice(max(0, dx), w + min(0, dx))))
+
+
+def _pairs(padded: np.ndarray, dy: int, dx: int) -> tuple[np.ndarray, np.ndarray]:
+    """The values at both ends of every (dy, dx) neighbour pair of ``padded``."""
+    first, second = _ends(padded.shape, dy, dx)
+    return padded[first], padded[second]
+
+
+def _flag_pairs(shape: tuple[int, int], pairs) -> np.ndarray:
+    """(H, W) bool: pixels at either end of a flagged neighbour pair; ``pairs`` yields
+    ((dy, dx), flags over the pairs of that offset) for the offsets of
+    :data:`_HALF_NEIGHBOURHOOD`."""
+    out = np.zeros((shape[0] + 2, shape[1] + 2), dtype=bool)
+    for (dy, dx), flags in pairs:
+        first, second = _ends(out.shape, dy, dx)
+        out[first] |= flags
+        out[second] |= flags
+    return out[1:-1, 1:-1]
 
 
 def _silhouettes(instance: np.ndarray, disparity: np.ndarray) -> np.ndarray:
     """(H, W) bool: some 8-neighbour shows another instance at a disparity more than
     :data:`SILHOUETTE_JUMP_PX` away (two surfaces that meet, e.g. a kerb and the road,
-    are left to :func:`_steep`)."""
-    out = np.zeros((instance.shape[0] - 2, instance.shape[1] - 2), dtype=bool)
-    for (ic, inb), (dc, dnb) in zip(_neighbours(instance), _neighbours(disparity),
-                                    strict=True):
-        out |= (inb != ic) & ~(np.abs(dnb - dc) <= SILHOUETTE_JUMP_PX)
-    return out
+    are left to :func:`_steep`). Inputs (H + 2, W + 2), the image with a ring around."""
+    def flags():
+        for dy, dx in _HALF_NEIGHBOURHOOD:
+            ia, ib = _pairs(instance, dy, dx)
+            da, db = _pairs(disparity, dy, dx)
+            yield (dy, dx), (ia != ib) & (np.abs(da - db) > SILHOUETTE_JUMP_PX)
+    return _flag_pairs((instance.shape[0] - 2, instance.shape[1] - 2), flags())
 
 
 def _steep(padded: np.ndarray) -> np.ndarray:
@@ -279,14 +299,21 @@ def _steep(padded: np.ndarray) -> np.ndarray:
     0.75 (|g_u| + |g_v|) over the sub-rays; pixels with |g_u| + |g_v| above
     :data:`STEEP_SUM` (0.75 x that = 0.75 px, a quarter pixel below the threshold for
     curvature), or with a diagonal neighbour that far (a plane's diagonal difference is
-    g_u + g_v: a corner of a jump between diagonal neighbours only), are candidates."""
-    c = padded[1:-1, 1:-1]
-    gu = np.maximum(np.abs(padded[1:-1, 2:] - c), np.abs(c - padded[1:-1, :-2]))
-    gv = np.maximum(np.abs(padded[2:, 1:-1] - c), np.abs(c - padded[:-2, 1:-1]))
-    out = ~(gu + gv <= STEEP_SUM)
-    for centre, nb in _neighbours(padded):
-        out |= ~(np.abs(nb - centre) <= STEEP_SUM)
-    return out
+    g_u + g_v: a corner of a jump between diagonal neighbours only), are candidates.
+    ``padded`` (H + 2, W + 2) is the image with a ring around (float32 suffices: a
+    candidate test, with margins far above its rounding)."""
+    d = padded.astype(np.float32)
+    across = np.abs(np.diff(d, axis=1))  # (H + 2, W + 1): |d(x + 1) - d(x)|
+    down = np.abs(np.diff(d, axis=0))  # (H + 1, W + 2)
+    gu = np.maximum(across[1:-1, 1:], across[1:-1, :-1])
+    gv = np.maximum(down[1:, 1:-1], down[:-1, 1:-1])
+    out = gu + gv > STEEP_SUM
+
+    def diagonals():
+        for dy, dx in _HALF_NEIGHBOURHOOD[2:]:
+            a, b = _pairs(d, dy, dx)
+            yield (dy, dx), np.abs(a - b) > STEEP_SUM
+    return out | _flag_pairs(out.shape, diagonals())
 
 
 def edge_candidates(caster: RayCaster, rig: StereoRig, view: int, disparity: np.ndarray,

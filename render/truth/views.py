@@ -183,15 +183,11 @@ def view_truth(caster: RayCaster, rig: StereoRig, view: int, table: SurfaceTable
     normal[facing_away] *= -1.0
 
     instance = np.where(hit, hits.index + 1, 0).astype(np.uint32)
-    masks = table.bits[instance].astype(np.uint16)
-    masks[hit] |= Mask.VALID
-    masks[~hit] |= Mask.SKY
+    masks = table.bits[instance] | np.where(hit, Mask.VALID, Mask.SKY).astype(np.uint16)
     points = origin + dirs[hit] * hits.t[hit, None]
     out_of_view, occluded = _visibility_bits(caster, rig, view, points)
-    sub = masks[hit]
-    sub[out_of_view] |= Mask.OUT_OF_VIEW
-    sub[occluded] |= Mask.OCCLUDED
-    masks[hit] = sub
+    masks[hit] |= (np.where(out_of_view, Mask.OUT_OF_VIEW, 0)
+                   | np.where(occluded, Mask.OCCLUDED, 0)).astype(np.uint16)
     if risky is None:
         edge = exhaustive_edge_mask(caster, rig, view)
     else:
