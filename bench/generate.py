@@ -85,16 +85,19 @@ def main() -> None:
     ap.add_argument("--spp", type=int, default=32)
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--backends", nargs="+", default=["mitsuba", "cycles"])
+    ap.add_argument("--pair-backends", nargs="*", default=None,
+                    help="backends whose render_pair s/pair is measured (default: all)")
     ap.add_argument("--out", type=Path, default=REPO / "bench" / "results" / "generate.json")
     args = ap.parse_args()
     config = REPO / "configs" / "families" / f"{args.family}.yaml"
     rows, pairs = [], {}
     for backend in args.backends:
         warm_up(config, backend)
-        pairs[backend] = render_pair_case(config, args.n, backend, (args.width, args.height),
-                                          args.spp)
-        print(f"  done {backend} render_pair: {pairs[backend]['seconds_per_pair']:.2f} s/pair",
-              flush=True)
+        if args.pair_backends is None or backend in args.pair_backends:
+            pairs[backend] = render_pair_case(config, args.n, backend,
+                                              (args.width, args.height), args.spp)
+            print(f"  done {backend} render_pair: "
+                  f"{pairs[backend]['seconds_per_pair']:.2f} s/pair", flush=True)
         for workers in args.workers:
             rows.append(run_case(config, args.n, workers, backend, (args.width, args.height),
                                  args.spp))
@@ -111,11 +114,12 @@ def main() -> None:
               f"(truth {100 * pair['truth_share']:.1f} %)")
     for r in rows:
         r["ratio_vs_first"] = r["pairs_per_min"] / base
-        r["ratio_vs_render_pair"] = (r["pairs_per_min"] * pairs[r["backend"]]["seconds_per_pair"]
-                                     / 60.0)
+        pair = pairs.get(r["backend"])
+        r["ratio_vs_render_pair"] = (None if pair is None else
+                                     r["pairs_per_min"] * pair["seconds_per_pair"] / 60.0)
+        vs = "" if pair is None else f"{r['ratio_vs_render_pair']:>14.2f}x"
         print(f"{r['backend']:<8} {r['workers']:>7} {r['samples']:>7} {r['wall_s']:>8.1f} "
-              f"{r['pairs_per_min']:>10.2f} {r['ratio_vs_first']:>5.2f}x "
-              f"{r['ratio_vs_render_pair']:>14.2f}x")
+              f"{r['pairs_per_min']:>10.2f} {r['ratio_vs_first']:>5.2f}x {vs}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     meta = {"family": args.family, "width": args.width, "height": args.height,
             "spp": args.spp, "cpus": os.cpu_count(), "first_row_is_baseline": True}
