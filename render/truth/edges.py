@@ -136,8 +136,8 @@ class RiskyGeometry:
     """World-space pieces that may hide between pixel centres.
 
     Attributes:
-        thin: (T, K, 3) float64 corner points of T pieces (triangles of thin meshes, K = 3;
-            or boxes of thin primitives, K = 8, padded by repeating a corner).
+        thin: (T, 8, 3) float64 corner points of T pieces: a triangle of a thin mesh (its
+            first corner repeated to fill 8) or a box of a thin primitive.
         small: (S, 8, 3) float64 bounding-box corners of every object and area light
             (tested for a projection narrower than :data:`SMALL_PX` per view).
     """
