@@ -28,7 +28,8 @@ def fast_kernels() -> bool:
 def plain_kernels() -> Iterator[None]:
     """Within the block, every kernel of ``mocha/`` that has an optimised formulation
     (group-wise correlation, motif-feature convolution, 3D convolutions of one volume
-    on the CPU, lookup sampling) uses its plain one instead. Both give the same values
+    on the CPU, lookup sampling, F(2x2, 3x3) gate convolutions) uses its plain one
+    instead. Both give the same values
     up to float rounding; tests compare them."""
     old = _FAST[0]
     _FAST[0] = False

@@ -13,6 +13,7 @@ from mocha.mcga import MotifCorrelationGraph, MotifGraphs
 from mocha.remp import REMP
 from mocha.update import ContextGates, UpdateOperator
 from mocha.volumes import CorrLookup, GeometryEncoding, MotifVolume, regress_disparity
+from mocha.winograd import reuse_kernels
 
 PAD_MULTIPLE = 32
 
@@ -113,12 +114,13 @@ class MoChaV2(nn.Module):
         biases = self.context_gates(context)
         state = [(hd, torch.zeros_like(hd)) for hd in hidden]
         preds = [self.update.upsample(disp, hidden[0])] if self.training else []
-        for k in range(iters):
-            disp = disp.detach()
-            state, delta = self.update(state, biases, lookup(disp), disp)
-            disp = disp + delta.float()
-            if self.training or k == iters - 1:
-                preds.append(self.update.upsample(disp, state[0][0]))
+        with reuse_kernels():
+            for k in range(iters):
+                disp = disp.detach()
+                state, delta = self.update(state, biases, lookup(disp), disp)
+                disp = disp + delta.float()
+                if self.training or k == iters - 1:
+                    preds.append(self.update.upsample(disp, state[0][0]))
         if self.remp is not None:
             preds[-1] = self.remp(preds[-1], left_n, right_n, calib)
         preds = [p[..., :h, :w] for p in preds]

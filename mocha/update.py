@@ -21,11 +21,16 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from mocha.winograd import WinogradConv2d
+
 State = list[tuple[torch.Tensor, torch.Tensor]]
 
 
 class ConvLSTMCell(nn.Module):
     """Eq. 6 with 3x3 convolutions: ``(h, C, gate bias, *inputs) -> (h', C')``.
+
+    The four gates are one convolution (:class:`~mocha.winograd.WinogradConv2d`, which
+    runs F(2x2, 3x3) on the CPU for these channel counts).
 
     h, C: ``(B, hidden, H, W)``; ``bias``: ``(B, 4 * hidden, H, W)`` (context part of
     the gates, order f, i, C', o); inputs: maps ``(B, *, H, W)`` whose channels sum to
@@ -34,7 +39,7 @@ class ConvLSTMCell(nn.Module):
 
     def __init__(self, hidden: int, cin: int):
         super().__init__()
-        self.gates = nn.Conv2d(hidden + cin, 4 * hidden, 3, 1, 1)
+        self.gates = WinogradConv2d(hidden + cin, 4 * hidden, 3, 1, 1)
 
     def forward(self, h, c, bias, *inputs):
         z = self.gates(torch.cat((h, *inputs), dim=1)) + bias

@@ -10,7 +10,7 @@ import timm
 import torch
 import torch.nn.functional as F
 
-from mocha import MoChaConfig, MoChaV2
+from mocha import MoChaConfig, MoChaV2, winograd
 from mocha.layers import Conv3d, plain_kernels
 from mocha.mcga import MotifCorrelationGraph
 from mocha.volumes import CorrLookup, MotifVolume, groupwise_correlation
@@ -251,12 +251,20 @@ def test_backbone_stops_at_the_first_stride_32_stage():
     assert [f.shape[-2:] for f in feats] == [(16, 24), (8, 12), (4, 6), (2, 3)]
 
 
-@pytest.mark.parametrize("changes", [{}, {"cc_conv": "volume", "combine": "group"},
-                                     {"motif": "none", "corr_levels": 3, "corr_radius": 2}])
-def test_fast_kernels_keep_outputs_and_gradients_on_a_fixed_seed(changes):
+@pytest.mark.parametrize("changes,winograd_all", [
+    ({}, False), ({}, True), ({"cc_conv": "volume", "combine": "group"}, False),
+    ({"motif": "none", "corr_levels": 3, "corr_radius": 2}, False)])
+def test_fast_kernels_keep_outputs_and_gradients_on_a_fixed_seed(changes, winograd_all,
+                                                                  monkeypatch):
     """The optimised kernels (group-wise correlation as a matrix product, banded motif
-    convolution, split 3D convolutions, padded lookup) give the outputs and gradients of
-    the same model with them switched off (``plain_kernels``), up to float rounding."""
+    convolution, split 3D convolutions, padded lookup, F(2x2, 3x3) gate convolutions)
+    give the outputs and gradients of the same model with them switched off
+    (``plain_kernels``), up to float rounding. ``winograd_all``: the tiny model's gate
+    convolutions (16 to 48 channels) take the F(2x2, 3x3) path too."""
+    if winograd_all:
+        monkeypatch.setattr(winograd, "MIN_CHANNELS", 1)
+        assert all(m._winograd(torch.zeros(1, m.in_channels, 4, 4))
+                   for m in tiny().modules() if isinstance(m, winograd.WinogradConv2d))
     left, right = pair(disp=5, seed=2)
     calib = rotated_calib()
     runs = []
