@@ -7,7 +7,6 @@ exact ray caster (:mod:`render.truth`, :func:`render.pipeline.ground_truth`).
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
@@ -33,16 +32,17 @@ class ImageBackend(Protocol):
         scene's ``render.denoise`` (unchanged for ``off``)."""
 
 
-def image_backend(name: str, spec: SceneSpec, base_dir: Path | None = None,
+def image_backend(name: str, spec: SceneSpec,
                   assets: SampleAssets | None = None) -> ImageBackend:
     """The backend ``name`` (one of :data:`render.names.BACKENDS`) for ``spec``, its scene built
-    (textures and meshes from ``assets``; ``base_dir`` resolves relative paths)."""
+    (textures and meshes from ``assets``, whose ``base_dir`` resolves relative paths; a
+    fresh :class:`~render.sample_assets.SampleAssets` without one when None)."""
     if name == "mitsuba":
         from render.mitsuba.renderer import MitsubaRenderer
 
-        return MitsubaRenderer(spec, base_dir, assets)
+        return MitsubaRenderer(spec, assets)
     if name == "cycles":
         from render.cycles.renderer import CyclesRenderer
 
-        return CyclesRenderer(spec, base_dir, assets)
+        return CyclesRenderer(spec, assets)
     raise SpecError(f"--backend: unknown backend '{name}' ({' or '.join(BACKENDS)})")

@@ -52,10 +52,9 @@ _LAYER = "ViewLayer"
 class CyclesRenderer:
     """Renders the views of one SceneSpec with Cycles (the Blender scene built on demand)."""
 
-    def __init__(self, spec: SceneSpec, base_dir: Path | None = None,
-                 assets: SampleAssets | None = None):
+    def __init__(self, spec: SceneSpec, assets: SampleAssets | None = None):
         self.spec = spec
-        self.assets = SampleAssets(base_dir) if assets is None else assets
+        self.assets = SampleAssets() if assets is None else assets
         self.rig = StereoRig.from_spec(spec.rig)
         self._token = object()
         self._built: BlenderScene | None = None

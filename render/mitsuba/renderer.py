@@ -7,8 +7,6 @@ where it holds exactly the truth's geometry (:attr:`MitsubaRenderer.solid_scene`
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from render.imaging.denoise import denoise
@@ -28,11 +26,10 @@ class MitsubaRenderer:
     come from ``assets`` (a fresh cache when None), bitmaps are shared between scenes.
     """
 
-    def __init__(self, spec: SceneSpec, base_dir: Path | None = None,
-                 assets: SampleAssets | None = None):
+    def __init__(self, spec: SceneSpec, assets: SampleAssets | None = None):
         self.spec = spec
         self.rig = StereoRig.from_spec(spec.rig)
-        assets = SampleAssets(base_dir) if assets is None else assets
+        assets = SampleAssets() if assets is None else assets
         bitmaps: dict = {}
         if any(not (o.in_view(0) and o.in_view(1)) for o in spec.objects):
             self._render = {v: (build_scene(spec, self.rig, assets,
