@@ -263,8 +263,9 @@ def test_fast_kernels_keep_outputs_and_gradients_on_a_fixed_seed(changes, winogr
     convolutions (16 to 48 channels) take the F(2x2, 3x3) path too."""
     if winograd_all:
         monkeypatch.setattr(winograd, "MIN_CHANNELS", 1)
-        assert all(m._winograd(torch.zeros(1, m.in_channels, 4, 4))
-                   for m in tiny().modules() if isinstance(m, winograd.WinogradConv2d))
+        gates = [m for m in tiny().modules() if isinstance(m, winograd.WinogradConv2d)]
+        assert len(gates) == 3  # the LSTM gates at 1/4, 1/8, 1/16
+        assert all(m._winograd(torch.zeros(1, m.in_channels, 4, 4)) for m in gates)
     left, right = pair(disp=5, seed=2)
     calib = rotated_calib()
     runs = []
