@@ -112,20 +112,38 @@ def flipped_transform(u: torch.Tensor) -> torch.Tensor:
     return u.view(4, 4, o, c)[p][:, p].transpose(2, 3).reshape(16, c, o)
 
 
+class KernelTransforms:
+    """The transforms of one ``(O, C, 3, 3)`` weight: ``forward``, :func:`kernel_transform`
+    ``(16, O, C)``, made at once (no gradient); ``backward``, :func:`flipped_transform`
+    ``(16, C, O)`` of the input gradient, made on first use and kept, so the backward
+    passes of every call that shares this object derive it once."""
+
+    def __init__(self, weight: torch.Tensor):
+        with torch.no_grad():
+            self.forward = kernel_transform(weight)
+        self._backward: torch.Tensor | None = None
+
+    @property
+    def backward(self) -> torch.Tensor:
+        if self._backward is None:
+            self._backward = flipped_transform(self.forward)
+        return self._backward
+
+
 class WinogradConv(torch.autograd.Function):
     """``F.conv2d(x, weight, bias, 1, 1)`` (3x3, stride 1, padding 1, groups 1) with a
     F(2x2, 3x3) forward and input gradient.
 
-    ``apply(x, weight, bias, u)``: ``u`` is :func:`kernel_transform` of ``weight``
-    (passed in so that a caller can reuse it; it receives no gradient). ``x``
-    ``(B, C, H, W)`` with even ``H``, ``W`` -> ``(B, O, H, W)``.
+    ``apply(x, weight, bias, kernels)``: ``kernels`` the :class:`KernelTransforms` of
+    ``weight`` (passed in so that a caller can reuse them; they receive no gradient).
+    ``x`` ``(B, C, H, W)`` with even ``H``, ``W`` -> ``(B, O, H, W)``.
     """
 
     @staticmethod
-    def forward(ctx, x, weight, bias, u):
+    def forward(ctx, x, weight, bias, kernels):
         ctx.save_for_backward(x, weight)
-        ctx.has_bias, ctx.u = bias is not None, u
-        return winograd_conv3x3(x, u, bias)
+        ctx.has_bias, ctx.kernels = bias is not None, kernels
+        return winograd_conv3x3(x, kernels.forward, bias)
 
     @staticmethod
     @torch.autograd.function.once_differentiable
@@ -134,7 +152,7 @@ class WinogradConv(torch.autograd.Function):
         grad = grad.contiguous()
         grad_x = grad_w = grad_b = None
         if ctx.needs_input_grad[0]:
-            grad_x = winograd_conv3x3(grad, flipped_transform(ctx.u))
+            grad_x = winograd_conv3x3(grad, ctx.kernels.backward)
         want_b = ctx.has_bias and ctx.needs_input_grad[2]
         if ctx.needs_input_grad[1] or want_b:
             _, grad_w, grad_b = torch.ops.aten.convolution_backward(
@@ -149,10 +167,11 @@ _REUSE: list[dict | None] = [None]
 
 @contextmanager
 def reuse_kernels() -> Iterator[None]:
-    """Within the block every :class:`WinogradConv2d` transforms its kernel once and
-    reuses it (the weights cannot change inside one forward: ``MoChaV2.forward`` runs its
-    iterations in this block); outside, each call transforms its kernel anew. Nested
-    blocks share the outermost one's kernels."""
+    """Within the block every :class:`WinogradConv2d` makes its :class:`KernelTransforms`
+    once and reuses them in every call and in those calls' backward passes (the weights
+    cannot change inside one forward: ``MoChaV2.forward`` runs its iterations in this
+    block); outside, each call transforms its kernel anew. Nested blocks share the
+    outermost one's kernels."""
     if _REUSE[0] is not None:
         yield
         return
@@ -190,10 +209,9 @@ class WinogradConv2d(nn.Conv2d):
         if not self._winograd(x):
             return super().forward(x)
         kept = _REUSE[0]
-        u = kept.get(self) if kept is not None else None
-        if u is None:
-            with torch.no_grad():
-                u = kernel_transform(self.weight).contiguous()
+        kernels = kept.get(self) if kept is not None else None
+        if kernels is None:
+            kernels = KernelTransforms(self.weight)
             if kept is not None:
-                kept[self] = u
-        return WinogradConv.apply(x, self.weight, self.bias, u)
+                kept[self] = kernels
+        return WinogradConv.apply(x, self.weight, self.bias, kernels)

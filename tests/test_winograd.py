@@ -32,20 +32,23 @@ def test_winograd_conv_values_and_gradients_equal_conv2d(shape, out, monkeypatch
 
 
 def test_kernels_are_reused_inside_one_block_only(monkeypatch):
-    """Inside ``reuse_kernels`` a layer transforms its kernel once; outside, an optimiser
+    """Inside ``reuse_kernels`` a layer transforms its kernel once, and the backward
+    passes of its calls derive the input gradient's transform once; outside, an optimiser
     step's new weight is used by the next call, forward and backward; the flipped
     transform of the input gradient equals the transform of the flipped kernel."""
     monkeypatch.setattr(winograd, "MIN_CHANNELS", 1)
     torch.manual_seed(1)
     conv = WinogradConv2d(4, 6, 3, 1, 1, bias=False)
     x = torch.randn(1, 4, 6, 6, requires_grad=True)
-    calls = []
+    calls, flips = [], []
+    flipped = winograd.flipped_transform
     monkeypatch.setattr(winograd, "kernel_transform",
                         lambda w: calls.append(1) or kernel_transform(w))
+    monkeypatch.setattr(winograd, "flipped_transform", lambda u: flips.append(1) or flipped(u))
     with winograd.reuse_kernels():
-        conv(x)
+        torch.autograd.grad(conv(x).sum() + conv(x).square().sum(), x)  # two backwards
         conv(x).sum().backward()
-    assert len(calls) == 1
+    assert len(calls) == 1 and len(flips) == 1
     torch.optim.SGD(conv.parameters(), lr=0.5).step()
     got = conv(x)
     want = F.conv2d(x, conv.weight, None, 1, 1)
