@@ -56,7 +56,9 @@ def generate(config: Path, out: Path, n: int, seed: int = 0, spp: int | None = N
     """``mocha-synth generate``: ``n`` samples of a family config into a dataset folder.
 
     Sample ``i`` is a pure function of (config, seed, i); re-running the same command
-    resumes. ``size`` = (width, height) overrides the config's image size. ``focus``, a
+    resumes. ``size`` = (width, height) renders the config's cameras at that resolution
+    (:meth:`~scenes.families.config.FamilyConfig.at_size`: focal length, doffs and the
+    disparity range scale with the width). ``focus``, a
     metrics file of ``evaluate``, reweights the config toward the classes with the
     highest error (:func:`scenes.families.focus.focus_config`); ``dataset.json`` then
     holds the focused config and, under ``focus``, the weights used.
@@ -64,8 +66,7 @@ def generate(config: Path, out: Path, n: int, seed: int = 0, spp: int | None = N
     out = check_output_folder(out, resumable=True)
     cfg = load_family_config(config)
     if size is not None:
-        cfg = cfg.model_copy(update={"rig": cfg.rig.model_copy(
-            update={"width": size[0], "height": size[1]})})
+        cfg = cfg.at_size(*size)
     focused = None
     if focus is not None:
         cfg, focused = focus_config(cfg, focus)
@@ -74,7 +75,7 @@ def generate(config: Path, out: Path, n: int, seed: int = 0, spp: int | None = N
     meta = {"kind": "corpus", "seed": seed, "config": cfg.model_dump(mode="json"),
             "spp_override": spp, "backend": backend}
     if cfg.textures is not None:  # resuming needs the same pool content
-        meta["texture_pool"] = pool_fingerprint(cfg.textures.pool)
+        meta["texture_pool"] = pool_fingerprint(cfg.textures.folder)
     if focused is not None:
         meta["focus"] = focused
     return run_corpus(Path(out), jobs, meta, workers, engine, ray_address, backend, progress)

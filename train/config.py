@@ -99,18 +99,25 @@ class TrainConfig(OmitsNone):
         return MoChaConfig.from_dict(self.model)
 
 
-def _override(data: dict, assignment: str, source: str) -> None:
-    """Apply ``a.b.c=value`` (value parsed as YAML) to nested dict ``data``."""
+def override(data: dict, assignment: str, source: str, flag: str = "--set") -> None:
+    """Apply ``a.b.c=value`` (value parsed as YAML) to nested dict ``data`` in place
+    (missing sections are created); errors name ``flag`` and ``source``. Used by
+    ``--set`` here and by ``bench/data_value.py``'s ``--set-a`` / ``--set-b`` on family
+    configs."""
     if "=" not in assignment:
-        raise SpecError(f"--set {assignment}: expected key.path=value")
+        raise SpecError(f"{flag} {assignment}: expected key.path=value")
     path, raw = assignment.split("=", 1)
     keys = path.split(".")
     node = data
     for key in keys[:-1]:
         node = node.setdefault(key, {})
         if not isinstance(node, dict):
-            raise SpecError(f"--set {assignment}: '{key}' is not a section of {source}")
-    node[keys[-1]] = yaml.safe_load(raw)
+            raise SpecError(f"{flag} {assignment}: '{key}' is not a section of {source}")
+    try:
+        node[keys[-1]] = yaml.safe_load(raw)
+    except yaml.YAMLError as exc:
+        raise SpecError(f"{flag} {assignment}: the value is not valid YAML: "
+                        f"{str(exc).splitlines()[0]}") from None
 
 
 def load_train_config(path: Path | str, overrides: list[str] = ()) -> TrainConfig:
@@ -119,7 +126,7 @@ def load_train_config(path: Path | str, overrides: list[str] = ()) -> TrainConfi
     path = Path(path)
     data = read_structured(path) or {}
     for assignment in overrides:
-        _override(data, assignment, str(path))
+        override(data, assignment, str(path))
     try:
         cfg = TrainConfig.model_validate(data)
     except ValidationError as exc:

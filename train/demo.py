@@ -23,7 +23,6 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from matplotlib.figure import Figure
 
 from render.api import generate, render_stress
 from render.io import write_png_rgb
@@ -38,9 +37,11 @@ from train.evaluate import (
     open_dataset,
 )
 from train.focus_round import focus_round
-from train.loop import train
+from train.learning_curve import plot_curve, train_with_curve
 
 REPO = Path(__file__).resolve().parents[1]
+#: Name of the held-out synthetic split's report section.
+HELD_OUT = "held-out synthetic (flying)"
 #: Names of the real-data sections by format (``--real`` folders add their path).
 REAL_NAMES = {"middlebury": "Middlebury MiddEval3", "kitti": "KITTI", "eth3d": "ETH3D",
               "sceneflow": "SceneFlow", "ours": "mocha-synth corpus"}
@@ -59,6 +60,10 @@ class Plan:
     model: dict
     stress_size: tuple[int, int]
     focus_steps: int  # training steps of the optional focus round
+    lr: float = 4e-4  # AdamW peak learning rate of the OneCycle schedule
+    batch_size: int = 2
+    curve_points: int = 4  # held-out evaluations during training (besides step 0)
+    learns: bool = True  # long enough to learn (quick: no; the report says so)
 
 
 FULL = Plan(size=(160, 120), train_counts={"flying": 20, "street": 6, "indoor": 6}, val_count=6,
@@ -71,7 +76,7 @@ QUICK = Plan(size=(64, 48), train_counts={"flying": 4, "street": 1, "indoor": 1}
                     "max_disp": 32, "feature_dims": [32, 16, 16, 16],
                     "context_dims": [16, 16, 16], "hidden_dims": [16, 16, 16],
                     "volume_dims": [4, 4, 8, 8], "motion_dim": 16, "remp_dim": 8},
-             stress_size=(64, 48), focus_steps=6)
+             stress_size=(64, 48), focus_steps=6, curve_points=2, learns=False)
 
 
 def _corpora(out: Path, plan: Plan, log) -> dict[str, Path]:
@@ -93,30 +98,49 @@ def _corpora(out: Path, plan: Plan, log) -> dict[str, Path]:
     return paths
 
 
-def _train(out: Path, plan: Plan, paths: dict[str, Path], log) -> Path:
-    cfg = {"model": plan.model, "data": {"train": [
-        {"format": "ours", "path": str(paths[f]), "weight": float(n)}
-        for f, n in plan.train_counts.items()], "crop": list(plan.crop)},
-        "optim": {"steps": plan.steps, "batch_size": 2, "lr": 4e-4},
-        "log_every": 1, "ckpt_every": max(1, plan.steps // 4), "seed": 0}
+def train_config(plan: Plan, sources: list[dict], seed: int = 0) -> dict:
+    """The training configuration (a ``train.yaml`` mapping) of ``plan``'s recipe on
+    ``sources`` (``data.train`` entries: format, absolute path, weight); the demo and
+    ``bench/data_value.py`` train through this one recipe."""
+    return {"model": plan.model, "data": {"train": sources, "crop": list(plan.crop)},
+            "optim": {"steps": plan.steps, "batch_size": plan.batch_size, "lr": plan.lr},
+            "log_every": 1, "ckpt_every": max(1, plan.steps // 4), "seed": seed}
+
+
+def _train(out: Path, plan: Plan, paths: dict[str, Path], log) -> list[dict]:
+    """Train the plan's recipe into ``out/run``; its held-out learning curve."""
+    cfg = train_config(plan, [{"format": "ours", "path": str(paths[f]), "weight": float(n)}
+                              for f, n in plan.train_counts.items()])
     path = out / "train.yaml"
     path.write_text(yaml.safe_dump(cfg))
-    log(f"training {plan.steps} steps")
-    train(load_train_config(path), out / "run")
-    return out / "run" / "checkpoints" / "last.pt"
+    log(f"training {plan.steps} steps (held-out flying evaluated {plan.curve_points} times)")
+    return train_with_curve(load_train_config(path), out / "run", paths["val"], "ours",
+                            plan.curve_points, log)
 
 
-def _loss_plot(run: Path, png: Path) -> None:
-    rows = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
-    fig = Figure(figsize=(6, 3), dpi=80)
-    ax = fig.subplots()
-    ax.plot([r["step"] for r in rows], [r["loss"] for r in rows], label="loss (Eq. 11)")
-    ax.plot([r["step"] for r in rows], [r["epe"] for r in rows], label="EPE (px)")
-    ax.set_xlabel("step")
-    ax.set_yscale("log")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(png)
+def _learning_section(plan: Plan, curve: list[dict], sgbm: dict) -> list[str]:
+    """The report's learning section: the picture, the held-out flying errors before and
+    after training beside SGBM's, and whether the run is long enough to learn."""
+    first, last = curve[0], curve[-1]
+    s = sgbm["regions"]["all"]
+    lines = ["## Learning", "",
+             "Training loss and held-out flying EPE (all valid pixels) against steps; "
+             "the dashed line is SGBM on the same pairs.", "",
+             "![learning](pictures/learning.png)", "",
+             "| held-out flying | step | training time s | EPE | bad 2 % |",
+             "|---|---|---|---|---|",
+             f"| MoCha-V2 before training | 0 | 0 | {first['epe']:.3f} | "
+             f"{100 * first['bad_2']:.2f} |",
+             f"| MoCha-V2 after training | {last['step']} | {last['train_s']:.0f} | "
+             f"{last['epe']:.3f} | {100 * last['bad_2']:.2f} |",
+             f"| SGBM | - | - | {s['epe']:.3f} | {100 * s['bad_2']:.2f} |", "",
+             f"EPE after / before training: {last['epe'] / first['epe']:.2f}.", ""]
+    if not plan.learns:
+        lines += [f"Quick mode: {plan.steps} steps of a tiny network at {plan.size[0]}x"
+                  f"{plan.size[1]} are far too short to learn stereo matching. This run "
+                  "shows that every stage of the pipeline works end to end; run the demo "
+                  "without `--quick` to see the network learn.", ""]
+    return lines
 
 
 def _example(method_model, method_sgbm, dataset, png: Path) -> None:
@@ -140,10 +164,11 @@ def run_demo(out: Path, quick: bool = False, real: list[tuple[Path, str]] = (),
     out = Path(out).absolute()
     plan = QUICK if quick else FULL
     paths = _corpora(out, plan, log)
-    ckpt = _train(out, plan, paths, log)
+    curve = _train(out, plan, paths, log)
+    ckpt = out / "run" / "checkpoints" / "last.pt"
     model = ModelMethod(load_model(ckpt))
     sgbm = SGBMMethod()
-    sets = [("held-out synthetic (flying)", "ours", paths["val"]),
+    sets = [(HELD_OUT, "ours", paths["val"]),
             ("stress: thin", "ours", paths["thin"]),
             ("stress: reflective", "ours", paths["reflective"]),
             ("Middlebury 2014 Motorcycle (real, built in)", "builtin", None)]
@@ -151,15 +176,7 @@ def run_demo(out: Path, quick: bool = False, real: list[tuple[Path, str]] = (),
               Path(folder).absolute()) for folder, fmt in real]
     pictures = out / "pictures"
     pictures.mkdir(parents=True, exist_ok=True)
-    _loss_plot(out / "run", pictures / "loss.png")
-    lines = ["# mocha-synth demo report", "",
-             f"Mode: {'quick' if quick else 'full'}; image size {plan.size[0]}x{plan.size[1]}, "
-             f"{sum(plan.train_counts.values())} training pairs "
-             f"({', '.join(f'{n} {f}' for f, n in plan.train_counts.items())}), "
-             f"{plan.steps} steps, model `{plan.model['backbone']}`.", "",
-             f"Classical baseline (SGBM): {sgbm.describe()}.", "",
-             "## Training", "", "![loss](pictures/loss.png)", ""]
-    results = {}
+    results, sections = {"learning curve": curve}, []
     for k, (name, fmt, folder) in enumerate(sets):
         log(f"evaluating on {name}")
         res = {"MoCha-V2": evaluate(model, folder, fmt), "SGBM": evaluate(sgbm, folder, fmt)}
@@ -167,13 +184,23 @@ def run_demo(out: Path, quick: bool = False, real: list[tuple[Path, str]] = (),
         picture = f"pictures/example_{k}.png"
         _example(model, sgbm, open_dataset(fmt, folder), out / picture)
         b = res["MoCha-V2"]["benchmark"]
-        lines += [f"## {name}", "", f"{res['MoCha-V2']['samples']} samples; benchmark rule: "
-                  f"`{b['metric']}` on `{b['region']}`.", "", markdown_table(res),
-                  f"Ground truth | MoCha-V2 | SGBM: ![example]({picture})", ""]
+        sections += [f"## {name}", "", f"{res['MoCha-V2']['samples']} samples; benchmark "
+                     f"rule: `{b['metric']}` on `{b['region']}`.", "", markdown_table(res),
+                     f"Ground truth | MoCha-V2 | SGBM: ![example]({picture})", ""]
+    held_out_sgbm = results[HELD_OUT]["SGBM"]
+    plot_curve(out / "run", curve, held_out_sgbm["regions"]["all"]["epe"],
+               pictures / "learning.png")
+    lines = ["# mocha-synth demo report", "",
+             f"Mode: {'quick' if quick else 'full'}; image size {plan.size[0]}x{plan.size[1]}, "
+             f"{sum(plan.train_counts.values())} training pairs "
+             f"({', '.join(f'{n} {f}' for f, n in plan.train_counts.items())}), "
+             f"{plan.steps} steps of batch {plan.batch_size}, model "
+             f"`{plan.model['backbone']}` (random initialisation).", "",
+             f"Classical baseline (SGBM): {sgbm.describe()}.", "",
+             *_learning_section(plan, curve, held_out_sgbm), *sections]
     if focus:
-        held_out = sets[0][0]
         section, results["focus round"] = focus_round(
-            out, plan, paths, ckpt, results[held_out]["MoCha-V2"], REPO / "configs" / "families",
+            out, plan, paths, ckpt, results[HELD_OUT]["MoCha-V2"], REPO / "configs" / "families",
             log)
         lines += section
     (out / "metrics.json").write_text(json.dumps(results, indent=2) + "\n")

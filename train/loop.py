@@ -113,6 +113,13 @@ def one_cycle(opt: torch.optim.Optimizer, cfg: TrainConfig
         anneal_strategy="cos")
 
 
+def initial_model(cfg: TrainConfig) -> MoChaV2:
+    """The network a run of ``cfg`` starts from (before ``init`` weights or a resume):
+    built right after ``torch.manual_seed(cfg.seed)``, in training mode, on the CPU."""
+    torch.manual_seed(cfg.seed)
+    return MoChaV2(cfg.mocha())
+
+
 def train(cfg: TrainConfig, run_dir: Path, resume: bool = True,
           stop_at: int | None = None) -> dict:
     """Train (or resume) into ``run_dir``; returns the final step and parameter digest.
@@ -125,8 +132,7 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = True,
     if ctx.main:
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg.model_dump(mode="json")))
-    torch.manual_seed(cfg.seed)
-    model = MoChaV2(cfg.mocha()).to(ctx.device)
+    model = initial_model(cfg).to(ctx.device)
     net = DistributedDataParallel(model) if ctx.world > 1 else model
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.AdamW(params, lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay)

@@ -64,7 +64,10 @@ def sensor(cfg: SensorRanges, rng: np.random.Generator, dark: bool = False
     JPEG, a left/right difference (a right camera drawn on its own, else the left one's
     twin with a slightly different gain and colour response), rarely a deliberate over- or
     under-exposure; ``dark``
-    (night) meters at the night key and collects 4x fewer electrons."""
+    (night) meters at the night key and collects 4x fewer electrons.
+
+    ``cfg.model == "off"``: the same draws (so the rest of the scene is unchanged), then
+    :func:`ideal_sensor` keeps only the exposure of the left camera for both views."""
     tags: dict = {}
     bias = 0.0
     if rng.random() < cfg.deliberate_exposure:
@@ -92,13 +95,29 @@ def sensor(cfg: SensorRanges, rng: np.random.Generator, dark: bool = False
 
     left = one()
     if rng.random() < cfg.left_right_asymmetry:
-        return {"left": left, "right": one()}, tags
-    # Two cameras of one model still differ: the right one's gain and colour response by
-    # a few per cent (sensor gain and lens transmission tolerances).
-    g, c = cfg.camera_mismatch_gain, cfg.camera_mismatch_colour
-    twin = {**left, "gain": 1.0 + float(rng.uniform(-g, g)),
-            "white_balance": [w * (1.0 + float(rng.uniform(-c, c))) for w in left["white_balance"]]}
-    return {"left": left, "right": twin}, tags
+        pair = {"left": left, "right": one()}
+    else:
+        # Two cameras of one model still differ: the right one's gain and colour response
+        # by a few per cent (sensor gain and lens transmission tolerances).
+        g, c = cfg.camera_mismatch_gain, cfg.camera_mismatch_colour
+        pair = {"left": left, "right": {
+            **left, "gain": 1.0 + float(rng.uniform(-g, g)),
+            "white_balance": [w * (1.0 + float(rng.uniform(-c, c)))
+                              for w in left["white_balance"]]}}
+    if cfg.model == "off":
+        tags.pop("heavy_noise", None)
+        return ideal_sensor(left), tags
+    return pair, tags
+
+
+#: The exposure settings of a view that an ideal camera keeps (``sensor.model: off``).
+EXPOSURE_KEYS = ("metering", "metering_key", "metering_clip", "exposure_ev", "exposure_bias_ev")
+
+
+def ideal_sensor(left: dict) -> dict:
+    """``SceneSpec.sensor`` of an ideal camera pair with ``left``'s exposure: no noise,
+    vignetting, white balance, gain or JPEG, the right view the same as the left."""
+    return {"left": {k: left[k] for k in EXPOSURE_KEYS}}
 
 
 def part_object(name: str, part: MeshPart, to_world: np.ndarray, mat: MaterialSpec

@@ -21,15 +21,17 @@ import numpy as np
 from pydantic import (
     AfterValidator,
     Field,
+    SerializerFunctionWrapHandler,
     ValidationError,
     ValidationInfo,
     create_model,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
 from scenes.errors import SpecError
-from scenes.photos import pool_images
+from scenes.photos import BUILTIN_PREFIX, pool_folder, pool_images
 from scenes.spec import (
     MAX_MISCALIBRATION_DEG,
     OmitsNone,
@@ -142,8 +144,18 @@ class SensorRanges(Strict):
     settings anew; the others' right camera is the left one's twin, its gain off by up to
     ``camera_mismatch_gain`` and each white-balance channel by up to
     ``camera_mismatch_colour`` (relative, uniform), as two units of one camera model are.
+
+    ``model: off`` turns the sensor model off, an ideal camera: no shot, read or heavy
+    noise, no vignetting, no white-balance jitter, no left/right gain, colour or settings
+    difference, no JPEG. Metering and exposure (``key``, ``exposure_ev``, the deliberate
+    exposures) stay as they are. The draws are made as with ``model: on`` and then
+    dropped, so a sample's scene (geometry, lights, exposure, render seed) is the same
+    either way; only its ``sensor`` block differs. ``on`` (default) is left out of the
+    resolved config, so corpora made before the key existed resume unchanged. YAML reads
+    a bare ``on`` / ``off`` as true / false; both spellings are accepted.
     """
 
+    model: Literal["on", "off"] = "on"
     metering: Literal["auto", "off"] = "auto"
     key: Range = Field(default_factory=lambda: Range(low=0.12, high=0.22))
     night_key: Range = Field(default_factory=lambda: Range(low=0.04, high=0.08))
@@ -163,6 +175,18 @@ class SensorRanges(Strict):
     camera_mismatch_gain: float = Field(default=0.08, ge=0, le=0.5)
     camera_mismatch_colour: float = Field(default=0.03, ge=0, le=0.5)
     jpeg: Prob = 0.0
+
+    @field_validator("model", mode="before")
+    @classmethod
+    def _yaml_switch(cls, value):
+        return {True: "on", False: "off"}.get(value, value) if isinstance(value, bool) else value
+
+    @model_serializer(mode="wrap")
+    def _omit_model_on(self, handler: SerializerFunctionWrapHandler) -> dict:
+        data = handler(self)
+        if self.model == "on":
+            data.pop("model", None)
+        return data
 
 
 class MaterialMix(Strict):
@@ -355,17 +379,31 @@ class TexturePool(Strict):
 
     ``pool``: a folder searched recursively for PNG and JPEG files; a relative path is
     taken from the config file's folder (the working directory for a config built in
-    Python) and stored absolute. ``probability``: the chance that each textured diffuse
-    or glossy surface of a sample shows a photo of the pool, none twice in a sample,
-    instead of its procedural texture.
+    Python) and stored absolute. Or a built-in pool, ``builtin:<name>``
+    (:data:`scenes.photos.BUILTIN_POOLS`: ``builtin:scikit-image``), stored as written
+    and read from its cache folder (:attr:`folder`). ``probability``: the chance that
+    each textured diffuse or glossy surface of a sample shows a photo of the pool, none
+    twice in a sample, instead of its procedural texture.
     """
 
     pool: str = Field(min_length=1)
     probability: Prob = 0.5
 
+    @property
+    def folder(self) -> str:
+        """The folder the photos are read from (a built-in pool's is written on first
+        use, in every process that needs it)."""
+        return pool_folder(self.pool)
+
     @field_validator("pool")
     @classmethod
     def _folder_of_photos(cls, value: str, info: ValidationInfo) -> str:
+        if value.startswith(BUILTIN_PREFIX):
+            try:
+                pool_folder(value)
+            except SpecError as exc:
+                raise ValueError(str(exc)) from None
+            return value
         path = resolve_path(value, (info.context or {}).get("base_dir")).resolve()
         if not path.is_dir():
             raise ValueError(f"texture pool folder not found: {value}")
@@ -415,6 +453,32 @@ class FamilyConfig(OmitsNone):
                 f"flying.size.low, rig.width, rig.baseline, rig.fx or disparity.high, or "
                 f"lower disparity.low or rig.doffs")
         return self
+
+    def at_size(self, width: int, height: int) -> FamilyConfig:
+        """The same cameras and scenes rendered at ``width x height`` pixels
+        (``mocha-synth generate --size``).
+
+        Pixel quantities follow the resolution: ``rig.fx``, ``rig.doffs`` and the
+        ``disparity`` range scale by ``sx = width / rig.width``, the miscalibration's
+        ``cy_offset`` by ``sy = height / rig.height``. So the horizontal field of view,
+        every metric quantity (baselines, depths, object sizes) and the disparity as a
+        fraction of the image width are those of the config at its own size, and the
+        sample of a seed shows the same kind of scene at any size. The result is
+        validated again (a size no sampler can fill is a :class:`SpecError`).
+        """
+        sx, sy = width / self.rig.width, height / self.rig.height
+        data = self.model_dump(mode="json")
+        data["rig"].update(width=width, height=height, doffs=self.rig.doffs * sx,
+                           fx=[self.rig.fx.low * sx, self.rig.fx.high * sx])
+        data["disparity"] = [self.disparity.low * sx, self.disparity.high * sx]
+        if self.miscalibration is not None:
+            cy = self.miscalibration.cy_offset
+            data["miscalibration"]["cy_offset"] = [cy.low * sy, cy.high * sy]
+        try:
+            return type(self).model_validate(data)
+        except ValidationError as exc:
+            raise SpecError(format_validation_error(exc, f"{self.family} at {width}x{height}")
+                            ) from None
 
 
 def depth_span(cfg: FamilyConfig) -> tuple[float, float, float, float]:

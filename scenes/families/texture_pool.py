@@ -43,7 +43,7 @@ def draw_pool_textures(objects: list[ObjectSpec], pool: TexturePool, rng: np.ran
     ``sha256`` (of its bytes) and ``file`` (the copy in the sample folder,
     :func:`scenes.photos.copy_name`).
     """
-    images = pool_images(pool.pool)
+    images = pool_images(pool.folder)
     unused = list(range(len(images)))
     records = []
     for k, obj in enumerate(objects):
