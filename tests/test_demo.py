@@ -60,7 +60,8 @@ def demo(tmp_path_factory) -> Path:
 
 def test_demo_quick_writes_a_report_with_tables(demo):
     report = (demo / "report.md").read_text()
-    assert "![loss](pictures/loss.png)" in report and (demo / "pictures" / "loss.png").exists()
+    assert "![learning](pictures/learning.png)" in report
+    assert (demo / "pictures" / "learning.png").exists()
     rows = [ln for ln in report.splitlines() if ln.startswith("| MoCha-V2 |")]
     sgbm = [ln for ln in report.splitlines() if ln.startswith("| SGBM |")]
     assert len(rows) >= 4 and len(sgbm) >= 4  # held-out, two stress suites, real pair
@@ -70,6 +71,25 @@ def test_demo_quick_writes_a_report_with_tables(demo):
     thin = metrics["stress: thin"]["SGBM"]["regions"]["thin"]
     assert thin["n"] > 0  # the per-class tables are filled from the masks
     assert "search [0, ndisp)" in report  # the baseline's parameters are stated
+
+
+def test_demo_report_shows_the_held_out_error_before_and_after_training(demo):
+    """The learning section: the held-out curve from step 0 (the seeded initial network)
+    to the last step, the same numbers in its table, and the quick mode's warning that
+    it is too short to learn."""
+    report = (demo / "report.md").read_text()
+    section = report.split("## Learning")[1].split("\n## ")[0]
+    metrics = json.loads((demo / "metrics.json").read_text())
+    curve = metrics["learning curve"]
+    assert [r["step"] for r in curve] == [0, 6, 12]  # QUICK: 12 steps, 2 points
+    final = metrics["held-out synthetic (flying)"]["MoCha-V2"]["regions"]["all"]
+    assert curve[-1]["epe"] == pytest.approx(final["epe"])  # the same checkpoint
+    before = next(ln for ln in section.splitlines() if ln.startswith("| MoCha-V2 before"))
+    after = next(ln for ln in section.splitlines() if ln.startswith("| MoCha-V2 after"))
+    assert f"{curve[0]['epe']:.3f}" in before and f"{curve[-1]['epe']:.3f}" in after
+    assert f"EPE after / before training: {curve[-1]['epe'] / curve[0]['epe']:.2f}" in section
+    assert "far too short to learn" in section
+    assert (demo / "run" / "curve.jsonl").is_file()
 
 
 def test_demo_focus_round_reports_per_class_errors_before_and_after(demo):

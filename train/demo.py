@@ -2,12 +2,15 @@
 
 1. Generates a small corpus over the three families and a held-out synthetic split
    (another seed), plus the ``thin`` and ``reflective`` stress suites.
-2. Trains a small MoCha-V2 (mobilenetv2_100 backbone; ``--quick``: a tiny test backbone).
+2. Trains a narrow MoCha-V2 from random weights (the CPU recipe of :data:`FULL`;
+   ``--quick``: a tinier one for a few steps) in chunks, evaluating the held-out split
+   at step 0 and after each chunk (:mod:`train.learning_curve`).
 3. Evaluates it and OpenCV SGBM (each sample's own disparity range, colour input) by
    the same code on the held-out split, the stress suites, the real Middlebury 2014
    Motorcycle pair that scikit-image ships (always there) and every real benchmark
    folder given with ``--real DIR[:FORMAT]``.
-4. Writes ``report.md`` with the loss curve, metric tables and example disparities.
+4. Writes ``report.md``: the learning curve and the held-out errors before and after
+   training beside SGBM's, metric tables and example disparities.
 5. Optionally (``--focus-round``), a second round: generate data focused on the classes
    with the highest held-out error, train on, and report per-class errors before and
    after (:mod:`train.focus_round`).
@@ -66,10 +69,16 @@ class Plan:
     learns: bool = True  # long enough to learn (quick: no; the report says so)
 
 
-FULL = Plan(size=(160, 120), train_counts={"flying": 20, "street": 6, "indoor": 6}, val_count=6,
-            spp=8, steps=150, crop=(96, 160),
-            model={"backbone": "mobilenetv2_100", "train_iters": 4, "valid_iters": 8,
-                   "max_disp": 64}, stress_size=(160, 120), focus_steps=75)
+#: The CPU recipe (docs/training.md, "The demo's CPU recipe"): a narrow MoCha-V2 (the
+#: paper's architecture with timm's tiny ``test_efficientnet`` backbone and small widths)
+#: trained for many cheap steps on mostly flying pairs; measured to learn on 2 cores.
+FULL = Plan(size=(160, 120), train_counts={"flying": 80, "street": 4, "indoor": 4},
+            val_count=6, spp=8, steps=1200, crop=(96, 160),
+            model={"backbone": "test_efficientnet", "train_iters": 2, "valid_iters": 2,
+                   "max_disp": 64, "feature_dims": [48, 32, 32, 32],
+                   "context_dims": [32, 32, 32], "hidden_dims": [32, 32, 32],
+                   "volume_dims": [8, 8, 16, 16], "motion_dim": 32, "remp_dim": 8},
+            stress_size=(160, 120), focus_steps=300, lr=5e-4, curve_points=5)
 QUICK = Plan(size=(64, 48), train_counts={"flying": 4, "street": 1, "indoor": 1}, val_count=2,
              spp=4, steps=12, crop=(32, 64),
              model={"backbone": "test_efficientnet", "train_iters": 2, "valid_iters": 2,
