@@ -62,6 +62,7 @@ import torch
 import yaml
 from pydantic import ValidationError
 
+from bench.arguments import parse_size
 from render.api import generate
 from render.corpus.dataset import Dataset
 from scenes.errors import SpecError
@@ -84,15 +85,6 @@ RULE = ("|mean_A - mean_B| > 2 * sqrt(sd_A^2/n_A + sd_B^2/n_B) (a rough two-sigm
 
 
 # ------------------------------------------------------------------------- input
-def parse_size(text: str) -> tuple[int, int]:
-    """``WxH`` -> (width, height)."""
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise SpecError(f"--size {text}: expected WIDTHxHEIGHT, e.g. 96x64") from None
-    if w < 32 or h < 32:
-        raise SpecError(f"--size {text}: width and height must be >= 32")
-    return w, h
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -383,7 +375,7 @@ def main() -> int:
         if args.steps is not None:
             plan = dataclasses.replace(plan, steps=args.steps)
         if args.size is not None:
-            plan = dataclasses.replace(plan, size=parse_size(args.size))
+            plan = dataclasses.replace(plan, size=parse_size(args.size, "96x64"))
         args.plan = plan
         args.n = sum(plan.train_counts.values()) if args.n is None else args.n
         args.spp = plan.spp if args.spp is None else args.spp

@@ -92,6 +92,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import torch
 
+from bench.arguments import parse_size
 from render.paths import check_output_file, check_output_folder
 from scenes.errors import SpecError
 
@@ -556,17 +557,6 @@ def device_info(cpu: bool) -> dict:
 
 
 # ---------------------------------------------------------------- arguments
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """``WxH`` -> (width, height), each >= 32 pixels."""
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise SpecError(f"--size {text}: expected WIDTHxHEIGHT, e.g. 320x240") from None
-    if w < 32 or h < 32:
-        raise SpecError(f"--size {text}: width and height must be >= 32")
-    return w, h
 
 
 class Parser(argparse.ArgumentParser):
