@@ -1,7 +1,7 @@
 """Benchmark: the value of a training corpus, measured on real stereo pairs, over seeds.
 
-Trains the demo's recipe (``train.demo.FULL``, ``--model quick``: ``QUICK``; model,
-steps, crop, batch and learning rate from :func:`train.demo.train_config`) on two
+Trains the demo's recipe (``train.recipe.FULL``, ``--model quick``: ``QUICK``; model,
+steps, crop, batch and learning rate from :func:`train.recipe.train_config`) on two
 corpora, ``--a`` and ``--b``, once per training seed of ``--seeds`` (model
 initialisation, sample order, augmentation), and evaluates every run, beside OpenCV
 SGBM, on a held-out synthetic set (``--held-out`` flying pairs of the shipped config,
@@ -65,13 +65,15 @@ from pydantic import ValidationError
 from bench.arguments import parse_size
 from render.api import generate
 from render.corpus.dataset import Dataset
+from render.paths import check_output_file
 from scenes.errors import SpecError
 from scenes.families import FamilyConfig, load_family_config
 from scenes.spec import format_validation_error, read_structured
 from train.config import load_train_config, override
-from train.demo import FULL, QUICK, REAL_NAMES, train_config
+from train.demo import REAL_NAMES
 from train.evaluate import ModelMethod, SGBMMethod, evaluate, load_model, parse_real
 from train.loop import train
+from train.recipe import FULL, QUICK, train_config
 
 REPO = Path(__file__).resolve().parents[1]
 PLANS = {"quick": QUICK, "full": FULL}
@@ -96,6 +98,8 @@ def parse_seeds(text: str) -> list[int]:
                         ) from None
     if len(set(seeds)) != len(seeds):
         raise SpecError(f"--seeds {text}: a seed is given twice")
+    if not all(0 <= v < 2**31 for v in seeds):
+        raise SpecError(f"--seeds {text}: seeds must lie in 0 .. 2**31 - 1")
     return seeds
 
 
@@ -177,7 +181,11 @@ def build_corpus(label: str, parts: list[dict], args, work: Path) -> dict:
         else:
             print(f"  {label}: generating {n} samples of {path.name} at {size} into {data}",
                   flush=True)
-        generate(config_file, data, n, seed=args.seed, spp=args.spp, size=args.plan.size)
+        made = generate(config_file, data, n, seed=args.seed, spp=args.spp,
+                        size=args.plan.size)
+        if made["failed"]:
+            raise SpecError(f"--{label.lower()}: {made['failed']} of {n} samples of "
+                            f"{path.name} failed to render (see {data}); nothing trained")
         sources.append({"format": "ours", "path": str(data), "weight": float(n)})
         keys.append(key)
     return {"sources": sources, "keys": keys, "generate_s": time.perf_counter() - t0}
@@ -195,8 +203,11 @@ def build_held_out(args, work: Path) -> tuple[Path, str, float]:
     print(f"  held-out: {'reused' if done >= args.held_out else 'generating'} "
           f"{args.held_out} flying pairs (seed {args.seed + HELD_OUT_SEED}) in {folder}",
           flush=True)
-    generate(HELD_OUT_CONFIG, folder, args.held_out, seed=args.seed + HELD_OUT_SEED,
-             spp=args.spp, size=args.plan.size)
+    made = generate(HELD_OUT_CONFIG, folder, args.held_out, seed=args.seed + HELD_OUT_SEED,
+                    spp=args.spp, size=args.plan.size)
+    if made["failed"]:
+        raise SpecError(f"held-out: {made['failed']} of {args.held_out} flying pairs failed "
+                        f"to render (see {folder})")
     return folder, key, time.perf_counter() - t0
 
 
@@ -381,6 +392,9 @@ def main() -> int:
         args.spp = plan.spp if args.spp is None else args.spp
         args.held_out = plan.val_count if args.held_out is None else args.held_out
         args.seed_list = parse_seeds(args.seeds)
+        check_output_file(args.out)
+        if not 0 <= args.seed < 2**31 - HELD_OUT_SEED:
+            raise SpecError(f"--seed {args.seed}: must lie in 0 .. 2**31 - {HELD_OUT_SEED + 1}")
         if min(args.n, plan.steps, args.spp, args.held_out) < 1:
             raise SpecError("-n, --steps, --spp and --held-out must be >= 1")
         real = [{"name": BUILTIN_NAME, "format": "builtin", "folder": None,
@@ -400,7 +414,7 @@ def main() -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=2, default=str) + "\n")
+    write_json(args.out, report)
     print(f"wrote {args.out}")
     return 0
 

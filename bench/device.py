@@ -8,9 +8,10 @@ traceback in the JSON; the other stages still run and keep their numbers):
    ``--size``, the config's 16 spp and OIDN denoising) through the real ``generate``
    path, once with Mitsuba's ``llvm_ad_rgb`` and once with ``cuda_ad_rgb``, each in its
    own process (a variant is chosen once per process: ``MOCHA_SYNTH_VARIANT``,
-   :mod:`render.mitsuba.env`). One pair of another seed is rendered first, outside the
-   clock, so neither pays for compiling kernels. pairs/s is the whole pipeline (scene,
-   images, exact ground truth, denoising, writing) and the ratio is cuda / llvm.
+   :mod:`render.mitsuba.env`). The first of those pairs is rendered once before, into a
+   folder of its own and outside the clock, so neither pays for compiling its kernels.
+   pairs/s is the whole pipeline (scene, images, exact ground truth, denoising, writing)
+   and the ratio is cuda / llvm.
 2. ``train``: the paper's network (``mocha.MoChaConfig()`` defaults: the
    ``tf_efficientnetv2_l`` backbone, 22 update iterations; random weights unless
    ``--weights`` gives a timm checkpoint file, which also freezes the backbone) through
@@ -46,7 +47,7 @@ or no CUDA device (one ``error:`` line, nothing written).
 
 ``--cpu-check`` hides any GPU (``CUDA_VISIBLE_DEVICES=``) and runs the same stages at
 toy size: 2 pairs of 64x48 at 4 spp with llvm alone (cuda: skipped), the demo's quick
-model (``train.demo.QUICK``) for 2 steps per run, whose bf16 and fp16 runs train in
+model (``train.recipe.QUICK``) for 2 steps per run, whose bf16 and fp16 runs train in
 fp32 (``amp: off``: the loop ignores AMP on the CPU), and 2 torchrun steps. Its table
 names every such CPU fallback; it proves the plumbing, not the GPU (about a minute on
 2 cores).
@@ -108,8 +109,10 @@ PROBE_STEPS = 10
 SETTLE_STEPS = 2
 #: Seconds kept back from training for each later stage that runs.
 RESERVE_S = {"torchrun": 60.0, "eval": 30.0}
-#: Wall-clock limit of one child process (render variant, torchrun), seconds.
+#: Wall-clock limit of one child process (render variant, torchrun), seconds; a child
+#: also stops where the budget ends, but is given at least MIN_CHILD_S.
 CHILD_TIMEOUT_S = 300
+MIN_CHILD_S = 30
 #: A Python exception line, e.g. ``ImportError: ...`` (:func:`error_line`).
 EXCEPTION_LINE = re.compile(r"[\w.]*(Error|Exception|Interrupt)\b.*:")
 
@@ -185,8 +188,9 @@ def error_line(stderr: str) -> str:
 
 def render_corpus(variant: str, out: str, pairs: int, width: int, height: int,
                   spp: int | None) -> dict:
-    """In a child process with ``MOCHA_SYNTH_VARIANT=variant``: one warm-up pair (seed
-    99), then ``pairs`` pairs (seed 0) timed, through ``render.api.generate``."""
+    """In a child process with ``MOCHA_SYNTH_VARIANT=variant``: the first pair (seed 0)
+    once into a folder of its own as a warm-up (its kernels compiled, outside the clock),
+    then ``pairs`` pairs (seed 0) timed, through ``render.api.generate``."""
     from render.api import generate
     from render.corpus.dataset import Dataset
     from render.mitsuba.env import choose_variant, mitsuba
@@ -200,7 +204,7 @@ def render_corpus(variant: str, out: str, pairs: int, width: int, height: int,
             raise StageError(f"{counts['failed']} of {n} samples failed: {bad[0]['error']}")
         return seconds
 
-    warm = run(Path(out) / "warm", 1, 99)
+    warm = run(Path(out) / "warm", 1, 0)
     wall = run(Path(out) / "corpus", pairs, 0)
     choice = choose_variant()  # made once, before drjit was first imported
     if choice.variant != variant:
@@ -210,12 +214,13 @@ def render_corpus(variant: str, out: str, pairs: int, width: int, height: int,
             "corpus": str(Path(out) / "corpus")}
 
 
-def render_variant(plan: Plan, variant: str, out: Path) -> dict:
-    """:func:`render_corpus` in a fresh process of this script (its variant set there)."""
+def render_variant(plan: Plan, variant: str, out: Path, timeout: float) -> dict:
+    """:func:`render_corpus` in a fresh process of this script (its variant set there),
+    stopped after ``timeout`` seconds."""
     spec = {"variant": variant, "out": str(out), "pairs": plan.pairs,
             "width": plan.size[0], "height": plan.size[1], "spp": plan.spp}
     res = subprocess.run([sys.executable, __file__, "--render-child", json.dumps(spec)],
-                         capture_output=True, text=True, timeout=CHILD_TIMEOUT_S, cwd=REPO,
+                         capture_output=True, text=True, timeout=timeout, cwd=REPO,
                          env={**os.environ, "MOCHA_SYNTH_VARIANT": variant}, check=False)
     if res.returncode != 0:
         raise StageError(f"exit code {res.returncode}: {error_line(res.stderr)}",
@@ -277,33 +282,35 @@ def train_run(plan: Plan, source: dict, amp: str, cap_s: float, run: Path) -> di
                                          run.with_suffix(".yaml")))
     if not plan.cpu:
         torch.cuda.reset_peak_memory_stats()
-    t0 = time.perf_counter()
-    probe = min(PROBE_STEPS, max(1, plan.steps // 2))
-    train(cfg, run, stop_at=probe)
-    probe_s = time.perf_counter() - t0
-    step_s = [BATCH / r["samples_per_s"] for r in metrics(run)]
-    per_step = statistics.median(step_s[SETTLE_STEPS:] or step_s)
-    # the resumed part pays the probe's overhead (model build, data, checkpoint) again
-    fit = probe + int((cap_s - 2 * probe_s + sum(step_s)) / per_step)
-    stop = max(probe, min(plan.steps, fit))
-    if stop > probe:
-        train(cfg, run, stop_at=stop)
-    wall = time.perf_counter() - t0
-    rows = metrics(run)
-    steady = [BATCH / r["samples_per_s"] for r in rows if r["step"] > SETTLE_STEPS]
-    median = statistics.median(steady or [BATCH / r["samples_per_s"] for r in rows])
-    out = {"amp": "off (CPU)" if plan.cpu else amp,
-           "precision": "fp32 on CPU" if plan.cpu else
-           {"bf16": "bfloat16 autocast", "fp16": "float16 autocast + GradScaler"}[amp],
-           "steps": rows[-1]["step"], "requested_steps": plan.steps,
-           "capped": rows[-1]["step"] < plan.steps, "cap_s": cap_s,
-           "steps_per_s": 1.0 / median, "samples_per_s": BATCH / median,
-           "wall_s": wall, "wall_steps_per_s": rows[-1]["step"] / wall,
-           "final_loss": rows[-1]["loss"], "checkpoint": str(run / "checkpoints" / "last.pt"),
-           "peak_memory_mib": None if plan.cpu else torch.cuda.max_memory_allocated() / 2**20}
-    gc.collect()
-    if not plan.cpu:
-        torch.cuda.empty_cache()
+    try:
+        t0 = time.perf_counter()
+        probe = min(PROBE_STEPS, max(1, plan.steps // 2))
+        train(cfg, run, stop_at=probe)
+        probe_s = time.perf_counter() - t0
+        step_s = [BATCH / r["samples_per_s"] for r in metrics(run)]
+        per_step = statistics.median(step_s[SETTLE_STEPS:] or step_s)
+        # the resumed part pays the probe's overhead (model build, data, checkpoint) again
+        fit = probe + int((cap_s - 2 * probe_s + sum(step_s)) / per_step)
+        stop = max(probe, min(plan.steps, fit))
+        if stop > probe:
+            train(cfg, run, stop_at=stop)
+        wall = time.perf_counter() - t0
+        rows = metrics(run)
+        steady = [BATCH / r["samples_per_s"] for r in rows if r["step"] > SETTLE_STEPS]
+        median = statistics.median(steady or [BATCH / r["samples_per_s"] for r in rows])
+        out = {"amp": "off (CPU)" if plan.cpu else amp,
+               "precision": "fp32 on CPU" if plan.cpu else
+               {"bf16": "bfloat16 autocast", "fp16": "float16 autocast + GradScaler"}[amp],
+               "steps": rows[-1]["step"], "requested_steps": plan.steps,
+               "capped": rows[-1]["step"] < plan.steps, "cap_s": cap_s,
+               "steps_per_s": 1.0 / median, "samples_per_s": BATCH / median,
+               "wall_s": wall, "wall_steps_per_s": rows[-1]["step"] / wall,
+               "final_loss": rows[-1]["loss"], "checkpoint": str(run / "checkpoints" / "last.pt"),
+               "peak_memory_mib": None if plan.cpu else torch.cuda.max_memory_allocated() / 2**20}
+    finally:  # also after an out-of-memory error, so that the next run starts clean
+        gc.collect()
+        if not plan.cpu:
+            torch.cuda.empty_cache()
     return out
 
 
@@ -316,15 +323,16 @@ def torchrun_command() -> list[str]:
     return [str(exe)] if exe.is_file() else [sys.executable, "-m", "torch.distributed.run"]
 
 
-def torchrun_train(plan: Plan, source: dict, work: Path) -> dict:
-    """A short ``train.cli train`` under ``torchrun --nproc_per_node 1``."""
+def torchrun_train(plan: Plan, source: dict, work: Path, timeout: float) -> dict:
+    """A short ``train.cli train`` under ``torchrun --nproc_per_node 1``, stopped after
+    ``timeout`` seconds."""
     config = train_config(plan, source, AMPS[0], plan.torchrun_steps, work / "torchrun.yaml")
     run = work / "torchrun"
     cmd = [*torchrun_command(), "--standalone", "--nproc_per_node", "1", "-m", "train.cli",
            "train", str(config), "--out", str(run)]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
         [str(REPO), *filter(None, [os.environ.get("PYTHONPATH")])])}
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=CHILD_TIMEOUT_S,
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
                          cwd=REPO, env=env, check=False)
     if res.returncode != 0:
         raise StageError(f"exit code {res.returncode}: {error_line(res.stderr)}",
@@ -401,7 +409,7 @@ class Bench:
                 parts[variant] = {"status": "skipped", "reason": "no GPU: --cpu-check"}
             else:
                 parts[variant] = attempt(render_variant, self.plan, variant,
-                                         self.work / variant)
+                                         self.work / variant, self.child_timeout())
         out = {"family": str(FAMILY.relative_to(REPO)), "pairs": self.plan.pairs,
                "size": list(self.plan.size), "spp": self.plan.spp or "config", "parts": parts}
         if all(p["status"] == "ok" for p in parts.values()):
@@ -428,6 +436,11 @@ class Bench:
                                "what": f"random image pairs (render stage {why})"}
         return {"format": self.source["format"], "path": self.source["path"]}
 
+    def child_timeout(self) -> float:
+        """Seconds a child process may take: what is left of the budget, at least
+        :data:`MIN_CHILD_S`, at most :data:`CHILD_TIMEOUT_S`."""
+        return min(CHILD_TIMEOUT_S, max(MIN_CHILD_S, self.deadline - time.perf_counter()))
+
     def reserve_s(self) -> float:
         return sum(s for name, s in RESERVE_S.items() if name not in self.plan.skip)
 
@@ -444,7 +457,8 @@ class Bench:
     def torchrun(self) -> dict:
         source = self.training_source()
         return {"data": self.source["what"],
-                "parts": {"nproc 1": attempt(torchrun_train, self.plan, source, self.work)}}
+                "parts": {"nproc 1": attempt(torchrun_train, self.plan, source, self.work,
+                                             self.child_timeout())}}
 
     def eval(self) -> dict:
         runs = self.report["stages"].get("train", {}).get("parts", {})
@@ -591,7 +605,7 @@ def make_plan(args: argparse.Namespace) -> Plan:
         model = {"backbone_weights": str(args.weights.absolute())}
     size = parse_size(args.size) if args.size else None
     if cpu:
-        from train.demo import QUICK
+        from train.recipe import QUICK
 
         return Plan(cpu=True, size=size or QUICK.size, pairs=args.pairs or BATCH,
                     spp=QUICK.spp, steps=args.train_steps or 2, torchrun_steps=2, workers=0,

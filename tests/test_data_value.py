@@ -100,6 +100,12 @@ def test_seeded_runs_are_summarised_judged_against_noise_and_reused(tmp_path):
     for label in ("A", "B"):
         for r, r0 in zip(second["runs"][label], report["runs"][label], strict=True):
             assert r["reused"] and r["key"] == r0["key"] and r["results"] == r0["results"]
+    # another recipe (one more step) is another run: A trains again (B, the same corpus
+    # and recipe as A, shares A's new run)
+    longer = bench("--a", CONFIGS / "flying.yaml", "--b", CONFIGS / "flying.yaml", *TINY,
+                   "--seeds", "0", "--steps", "3", "--work", work, "--out", tmp_path / "dv3.json")
+    assert longer.returncode == 0, longer.stderr[-3000:]
+    assert "A seed 0: reused" not in longer.stdout and "training 3 steps" in longer.stdout
 
 
 @pytest.mark.parametrize("args, needle", [
@@ -110,6 +116,10 @@ def test_seeded_runs_are_summarised_judged_against_noise_and_reused(tmp_path):
      "--real /no/dir: folder not found"),
     (["--a", CONFIGS / "flying.yaml", "--b", CONFIGS / "flying.yaml", "--seeds", "0,x"],
      "--seeds 0,x: expected"),
+    (["--a", CONFIGS / "flying.yaml", "--b", CONFIGS / "flying.yaml", "--seeds", "0,-1"],
+     "--seeds 0,-1: seeds must lie in"),
+    (["--a", CONFIGS / "flying.yaml", "--b", CONFIGS / "flying.yaml", "--out", "/"],
+     "/: is a folder, not a file"),
     (["--a", CONFIGS / "flying.yaml", "--b", CONFIGS / "flying.yaml",
       "--set-b", "sensor.nonsense=1"], "flying.yaml (with --set-b): sensor.nonsense"),
 ])

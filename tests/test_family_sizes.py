@@ -47,7 +47,17 @@ def test_miscalibration_pixel_offsets_follow_the_height():
     assert small.miscalibration.cy_offset.high == pytest.approx(
         cfg.miscalibration.cy_offset.high * sy)
     assert small.miscalibration.roll == cfg.miscalibration.roll  # angles are not pixels
-    assert small.rig.doffs == cfg.rig.doffs * 160 / cfg.rig.width
+
+
+def test_doffs_scales_with_the_width():
+    cfg = load_family_config(CONFIGS / "flying.yaml")
+    shifted = cfg.model_copy(update={"rig": cfg.rig.model_copy(update={"doffs": 3.0})})
+    small = shifted.at_size(80, 60)
+    assert small.rig.doffs == pytest.approx(3.0 * 80 / cfg.rig.width)
+    spec, _ = sample_scene(shifted, 1, 0)
+    spec_small, _ = sample_scene(small, 1, 0)
+    assert spec_small.rig.doffs == pytest.approx(spec.rig.doffs * 80 / cfg.rig.width)
+    assert spec.rig.doffs == pytest.approx(3.0)
 
 
 def test_generate_with_a_size_records_the_scaled_config(tmp_path):

@@ -47,6 +47,10 @@ def test_chunked_training_with_a_curve_equals_an_uninterrupted_run(corpus, tmp_p
     lines = (tmp_path / "chunked" / "curve.jsonl").read_text().splitlines()
     assert [json.loads(x)["step"] for x in lines] == [0, 2, 4]
     assert read_curve(tmp_path / "chunked") == curve
+    with open(tmp_path / "chunked" / "curve.jsonl", "a") as f:
+        f.write('{"step": 6, "train_')  # a line cut short by a kill
+    assert train_with_curve(cfg, tmp_path / "chunked", corpus, "ours", 2) == curve
+    assert len((tmp_path / "chunked" / "curve.jsonl").read_text().splitlines()) == 3
     png = tmp_path / "curve.png"
     plot_curve(tmp_path / "chunked", curve, 3.0, png)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -21,7 +21,6 @@ Everything lands in ``OUT``; re-running resumes (corpora and training are resuma
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +40,7 @@ from train.evaluate import (
 )
 from train.focus_round import focus_round
 from train.learning_curve import plot_curve, train_with_curve
+from train.recipe import FULL, QUICK, Plan, train_config
 
 REPO = Path(__file__).resolve().parents[1]
 #: Name of the held-out synthetic split's report section.
@@ -48,44 +48,6 @@ HELD_OUT = "held-out synthetic (flying)"
 #: Names of the real-data sections by format (``--real`` folders add their path).
 REAL_NAMES = {"middlebury": "Middlebury MiddEval3", "kitti": "KITTI", "eth3d": "ETH3D",
               "sceneflow": "SceneFlow", "ours": "mocha-synth corpus"}
-
-
-@dataclass(frozen=True)
-class Plan:
-    """Sizes of one demo run."""
-
-    size: tuple[int, int]
-    train_counts: dict[str, int]
-    val_count: int
-    spp: int
-    steps: int
-    crop: tuple[int, int]
-    model: dict
-    stress_size: tuple[int, int]
-    focus_steps: int  # training steps of the optional focus round
-    lr: float = 4e-4  # AdamW peak learning rate of the OneCycle schedule
-    batch_size: int = 2
-    curve_points: int = 4  # held-out evaluations during training (besides step 0)
-    learns: bool = True  # long enough to learn (quick: no; the report says so)
-
-
-#: The CPU recipe (docs/training.md, "The demo's CPU recipe"): a narrow MoCha-V2 (the
-#: paper's architecture with timm's tiny ``test_efficientnet`` backbone and small widths)
-#: trained for many cheap steps on mostly flying pairs; measured to learn on 2 cores.
-FULL = Plan(size=(160, 120), train_counts={"flying": 80, "street": 4, "indoor": 4},
-            val_count=6, spp=8, steps=1200, crop=(96, 160),
-            model={"backbone": "test_efficientnet", "train_iters": 2, "valid_iters": 2,
-                   "max_disp": 64, "feature_dims": [48, 32, 32, 32],
-                   "context_dims": [32, 32, 32], "hidden_dims": [32, 32, 32],
-                   "volume_dims": [8, 8, 16, 16], "motion_dim": 32, "remp_dim": 8},
-            stress_size=(160, 120), focus_steps=300, lr=5e-4, curve_points=5)
-QUICK = Plan(size=(64, 48), train_counts={"flying": 4, "street": 1, "indoor": 1}, val_count=2,
-             spp=4, steps=12, crop=(32, 64),
-             model={"backbone": "test_efficientnet", "train_iters": 2, "valid_iters": 2,
-                    "max_disp": 32, "feature_dims": [32, 16, 16, 16],
-                    "context_dims": [16, 16, 16], "hidden_dims": [16, 16, 16],
-                    "volume_dims": [4, 4, 8, 8], "motion_dim": 16, "remp_dim": 8},
-             stress_size=(64, 48), focus_steps=6, curve_points=2, learns=False)
 
 
 def _corpora(out: Path, plan: Plan, log) -> dict[str, Path]:
@@ -105,15 +67,6 @@ def _corpora(out: Path, plan: Plan, log) -> dict[str, Path]:
         paths[suite] = out / "data" / f"stress_{suite}"
         render_stress(suite, paths[suite], *plan.stress_size, spp=plan.spp)
     return paths
-
-
-def train_config(plan: Plan, sources: list[dict], seed: int = 0) -> dict:
-    """The training configuration (a ``train.yaml`` mapping) of ``plan``'s recipe on
-    ``sources`` (``data.train`` entries: format, absolute path, weight); the demo and
-    ``bench/data_value.py`` train through this one recipe."""
-    return {"model": plan.model, "data": {"train": sources, "crop": list(plan.crop)},
-            "optim": {"steps": plan.steps, "batch_size": plan.batch_size, "lr": plan.lr},
-            "log_every": 1, "ckpt_every": max(1, plan.steps // 4), "seed": seed}
 
 
 def _train(out: Path, plan: Plan, paths: dict[str, Path], log) -> list[dict]:

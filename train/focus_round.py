@@ -13,6 +13,7 @@ the comparison shows the loop working, not a controlled ablation.
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import yaml
@@ -23,9 +24,12 @@ from train.config import load_train_config
 from train.evaluate import ModelMethod, evaluate, load_model
 from train.loop import train
 from train.metrics import CLASSES
+from train.recipe import train_config
 
 #: Dataset seed of the focused corpora (the first round uses 1, the held-out split 2).
 FOCUS_SEED = 3
+#: Peak learning rate of the round: it trains on from the first model's weights.
+FOCUS_LR = 2e-4
 
 
 def _epe(metrics: dict) -> str:
@@ -48,9 +52,8 @@ def focus_round(out: Path, plan, paths: dict[str, Path], ckpt: Path, before: dic
                  spp=plan.spp, size=plan.size, focus=metrics)
     sources = [{"format": "ours", "path": str(p), "weight": float(plan.train_counts[f])}
                for f in plan.train_counts for p in (paths[f], focused[f])]
-    cfg = {"model": plan.model, "data": {"train": sources, "crop": list(plan.crop)},
-           "optim": {"steps": plan.focus_steps, "batch_size": 2, "lr": 2e-4},
-           "log_every": 1, "ckpt_every": plan.focus_steps, "seed": 1, "init": str(ckpt)}
+    cfg = {**train_config(replace(plan, steps=plan.focus_steps, lr=FOCUS_LR), sources,
+                          seed=1), "init": str(ckpt)}
     path = out / "train_focus.yaml"
     path.write_text(yaml.safe_dump(cfg))
     log(f"training on {plan.focus_steps} steps over the first-round and focused corpora")

@@ -1,12 +1,13 @@
-"""Training with a held-out learning curve (``mocha-synth demo``, ``bench/data_value.py``).
+"""Training with a held-out learning curve (``mocha-synth demo``).
 
 The real training loop runs in chunks: ``train(cfg, run, stop_at=k)`` checkpoints at
 step ``k`` and the next call resumes from there exactly (the loop's resume is
 bit-exact), so the chunked run ends with the same weights as an uninterrupted one. The
-held-out set is evaluated with the network a run starts from (step 0, the seeded
-initialisation of :func:`train.loop.initial_model`) and with the checkpoint after each
-chunk. Points go to ``RUN/curve.jsonl`` as they are measured; a second call (an
-interrupted demo run again) evaluates and trains only what is missing.
+held-out set is evaluated with the network a run starts from (step 0: the seeded
+initialisation of :func:`train.loop.initial_model`, with the ``init`` weights where the
+config names them) and with the checkpoint after each chunk. Points go to
+``RUN/curve.jsonl`` as they are measured; a second call (an interrupted demo run again)
+evaluates and trains only what is missing.
 """
 
 from __future__ import annotations
@@ -15,11 +16,13 @@ import json
 import time
 from pathlib import Path
 
+import torch
 from matplotlib.figure import Figure
 
+from scenes.errors import SpecError
 from train.config import TrainConfig
 from train.evaluate import ModelMethod, evaluate, load_model
-from train.loop import initial_model, train
+from train.loop import init_weights, initial_model, train
 
 CURVE = "curve.jsonl"
 
@@ -39,9 +42,15 @@ def _point(step: int, train_s: float, result: dict) -> dict:
 
 
 def read_curve(run: Path) -> list[dict]:
-    """The points measured so far in ``run`` (step order)."""
+    """The points measured so far in ``run`` (step order); a last line cut short by a
+    kill while it was written is dropped (that point is measured again)."""
     path = Path(run) / CURVE
-    rows = [json.loads(x) for x in path.read_text().splitlines()] if path.is_file() else []
+    rows = []
+    for line in path.read_text().splitlines() if path.is_file() else []:
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            break
     return sorted(rows, key=lambda r: r["step"])
 
 
@@ -61,17 +70,28 @@ def train_with_curve(cfg: TrainConfig, run: Path, held_out: Path, fmt: str, poin
 
     def record(row: dict) -> None:
         rows.append(row)
-        with open(run / CURVE, "a") as f:
+        with open(path, "a") as f:
             f.write(json.dumps(row) + "\n")
 
+    path = run / CURVE
+    if path.is_file() and len(rows) < len(path.read_text().splitlines()):  # a torn line
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
+        tmp.replace(path)
     if 0 not in done:
-        record(_point(0, 0.0, evaluate(ModelMethod(initial_model(cfg).eval()), held_out, fmt)))
+        start = initial_model(cfg)
+        if cfg.init is not None:
+            init_weights(start, Path(cfg.init), torch.device("cpu"))
+        record(_point(0, 0.0, evaluate(ModelMethod(start.eval()), held_out, fmt)))
     for step in curve_steps(cfg.optim.steps, points):
         if step in done:
             continue
         spent = max(r["train_s"] for r in rows)
         t0 = time.perf_counter()
-        train(cfg, run, stop_at=step)
+        reached = train(cfg, run, stop_at=step)["step"]
+        if reached != step:
+            raise SpecError(f"{run}: its checkpoint is at step {reached}, past the missing "
+                            f"curve point {step}; train into a new folder")
         spent += time.perf_counter() - t0
         model = load_model(run / "checkpoints" / "last.pt")
         record(_point(step, spent, evaluate(ModelMethod(model), held_out, fmt)))
