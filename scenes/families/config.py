@@ -3,12 +3,18 @@
 Every key is validated; an unknown key or an out-of-range value raises
 :class:`SpecError` naming the file and the key, e.g.
 ``configs/families/flying.yaml: flying.objects: ...``. Ranges are ``[low, high]``;
-``rig.fx``, ``rig.baseline`` and ``flying.size`` have ``low > 0``, counts ``low >= 0``.
+``rig.fx``, ``rig.baseline`` and ``flying.size`` have ``low > 0``, counts ``low >= 0``
+(and at most :data:`MAX_COUNT`). A range whose draws become a scene value lies inside
+that value's bounds in the scene format (:func:`_like`: ``rig.fx`` in (0, 1e6],
+``rig.baseline`` in (0, 1e3], ``sensor.key`` in (0, 1], ``weather.fog_density`` in
+(0, 10], ...), so every value a range can draw passes it.
 
 A config that validates always samples: the depth interval ``[fx B / (d_max + doffs),
 fx B / (d_min + doffs)]`` of the ``disparity`` range must leave each sampler the room its
 draws need (:data:`MIN_DEPTH_SPAN`, checked at the smallest ``fx * B``), else the error
-names ``disparity``, ``rig.doffs``, ``rig.fx`` and ``rig.baseline``.
+names ``disparity``, ``rig.doffs``, ``rig.fx`` and ``rig.baseline``; and the far depth,
+and the view's width and height there, stay within :data:`MAX_EXTENT` (samplers scale
+backdrops and roads with them, and the scene format bounds transforms at 1e6 m).
 """
 
 from __future__ import annotations
@@ -34,7 +40,10 @@ from scenes.errors import SpecError
 from scenes.photos import BUILTIN_PREFIX, pool_folder, pool_images
 from scenes.spec import (
     MAX_MISCALIBRATION_DEG,
+    FogSpec,
     OmitsNone,
+    RigSpec,
+    SensorSpec,
     Strict,
     format_validation_error,
     read_structured,
@@ -72,10 +81,49 @@ def _positive(r: Range) -> Range:
     return r
 
 
+#: Largest count a count range may reach (objects, cars, poles, ...).
+MAX_COUNT = 1000
+
+
 def _count(r: Range) -> Range:
     if r.low < 0:
         raise ValueError(f"low {r.low} must be >= 0 (a count)")
+    if r.high > MAX_COUNT:
+        raise ValueError(f"high {r.high:g} must be <= {MAX_COUNT} (a count)")
     return r
+
+
+def _like(model: type, name: str, symmetric: bool = False) -> AfterValidator:
+    """Validator: a range inside the bounds (``ge`` / ``gt`` / ``le`` / ``lt``) of field
+    ``name`` of the scene-format ``model``, read from the field itself, so that whatever
+    the range draws passes the scene format. ``symmetric``: the draw is used with
+    either sign (``sensor.deliberate_ev``), so both ends must lie inside."""
+    lo, lo_open, hi, hi_open = -np.inf, False, np.inf, False
+    for m in model.model_fields[name].metadata:
+        for attr, is_low, is_open in (("ge", True, False), ("gt", True, True),
+                                      ("le", False, False), ("lt", False, True)):
+            if (bound := getattr(m, attr, None)) is not None:
+                if is_low:
+                    lo, lo_open = float(bound), is_open
+                else:
+                    hi, hi_open = float(bound), is_open
+    where = f"{model.__name__}.{name}"
+
+    def check(r: Range) -> Range:
+        ends = (r.low, r.high, -r.low, -r.high) if symmetric else (r.low, r.high)
+        for x in ends:
+            if x < lo or (lo_open and x <= lo) or x > hi or (hi_open and x >= hi):
+                raise ValueError(
+                    f"[{r.low:g}, {r.high:g}] must lie inside {'(' if lo_open else '['}"
+                    f"{lo:g}, {hi:g}{')' if hi_open else ']'} (the scene format's "
+                    f"{where}{', either sign' if symmetric else ''})")
+        return r
+    return AfterValidator(check)
+
+
+def _bounded(model: type, name: str, symmetric: bool = False):
+    """A :class:`Range` type bounded like field ``name`` of ``model`` (:func:`_like`)."""
+    return Annotated[Range, _like(model, name, symmetric)]
 
 
 PositiveRange = Annotated[Range, AfterValidator(_positive)]
@@ -111,19 +159,27 @@ MIN_OBJECT_SIZE = 0.002
 CAR_HALF_DIAGONAL = 3.0
 
 
+#: Largest far depth, and view width or height at the far depth (m), a config may ask
+#: for (backdrops and roads scale with them; the scene format bounds transforms at 1e6).
+MAX_EXTENT = 1e4
+
+
 class RigRanges(Strict):
     width: int = Field(default=320, gt=0, le=8192)
     height: int = Field(default=240, gt=0, le=8192)
-    fx: PositiveRange = Field(default_factory=lambda: Range(low=250.0, high=320.0))
-    baseline: PositiveRange = Field(default_factory=lambda: Range(low=0.08, high=0.2))
-    doffs: float = 0.0
+    fx: Annotated[PositiveRange, _like(RigSpec, "fx")] = Field(
+        default_factory=lambda: Range(low=250.0, high=320.0))
+    baseline: Annotated[PositiveRange, _like(RigSpec, "baseline")] = Field(
+        default_factory=lambda: Range(low=0.08, high=0.2))
+    doffs: float = Field(default=0.0, ge=-1e6, le=1e6)
 
 
 class WeatherProbs(Strict):
     """Probability of each condition per sample (independent draws; night excludes sun)."""
 
     fog: Prob = 0.0
-    fog_density: Range = Field(default_factory=lambda: Range(low=0.01, high=0.1))
+    fog_density: _bounded(FogSpec, "density") = Field(
+        default_factory=lambda: Range(low=0.01, high=0.1))
     rain: Prob = 0.0
     snow: Prob = 0.0
     night: Prob = 0.0
@@ -157,20 +213,29 @@ class SensorRanges(Strict):
 
     model: Literal["on", "off"] = "on"
     metering: Literal["auto", "off"] = "auto"
-    key: Range = Field(default_factory=lambda: Range(low=0.12, high=0.22))
-    night_key: Range = Field(default_factory=lambda: Range(low=0.04, high=0.08))
+    key: _bounded(SensorSpec, "metering_key") = Field(
+        default_factory=lambda: Range(low=0.12, high=0.22))
+    night_key: _bounded(SensorSpec, "metering_key") = Field(
+        default_factory=lambda: Range(low=0.04, high=0.08))
     metering_clip: float = Field(default=0.005, ge=0, le=0.5)
-    exposure_ev: Range = Field(default_factory=lambda: Range(low=-0.3, high=0.3))
+    exposure_ev: _bounded(SensorSpec, "exposure_ev") = Field(
+        default_factory=lambda: Range(low=-0.3, high=0.3))
     deliberate_exposure: Prob = 0.04
-    deliberate_ev: Range = Field(default_factory=lambda: Range(low=1.0, high=2.5))
+    deliberate_ev: _bounded(SensorSpec, "exposure_bias_ev", symmetric=True) = Field(
+        default_factory=lambda: Range(low=1.0, high=2.5))
     white_balance_jitter: float = Field(default=0.05, ge=0, le=0.5)
     noise: Prob = 1.0
-    full_well: Range = Field(default_factory=lambda: Range(low=8000.0, high=30000.0))
-    read_noise: Range = Field(default_factory=lambda: Range(low=0.0005, high=0.002))
+    full_well: _bounded(SensorSpec, "full_well") = Field(
+        default_factory=lambda: Range(low=8000.0, high=30000.0))
+    read_noise: _bounded(SensorSpec, "read_noise") = Field(
+        default_factory=lambda: Range(low=0.0005, high=0.002))
     heavy_noise: Prob = 0.05
-    heavy_full_well: Range = Field(default_factory=lambda: Range(low=500.0, high=5000.0))
-    heavy_read_noise: Range = Field(default_factory=lambda: Range(low=0.002, high=0.01))
-    vignetting: Range = Field(default_factory=lambda: Range(low=0.0, high=0.3))
+    heavy_full_well: _bounded(SensorSpec, "full_well") = Field(
+        default_factory=lambda: Range(low=500.0, high=5000.0))
+    heavy_read_noise: _bounded(SensorSpec, "read_noise") = Field(
+        default_factory=lambda: Range(low=0.002, high=0.01))
+    vignetting: _bounded(SensorSpec, "vignetting") = Field(
+        default_factory=lambda: Range(low=0.0, high=0.3))
     left_right_asymmetry: Prob = 0.3
     camera_mismatch_gain: float = Field(default=0.08, ge=0, le=0.5)
     camera_mismatch_colour: float = Field(default=0.03, ge=0, le=0.5)
@@ -300,6 +365,10 @@ FurnitureKinds = _weights("FurnitureKinds", "Furniture kinds (scenes/families/fu
                           table=1.0, chair=0.6, shelf=1.0, cabinet=1.0, sofa=0.7, lamp=0.5)
 
 
+#: A room length (m): > 0 and at most :data:`MAX_EXTENT`.
+RoomLength = Annotated[Range, AfterValidator(_positive), AfterValidator(_inside(0.0, MAX_EXTENT))]
+
+
 class IndoorParams(Strict):
     """``indoor`` draws (docs/scenes.md, Indoor); lengths in metres, angles in radians.
 
@@ -316,12 +385,12 @@ class IndoorParams(Strict):
     """
 
     layout: RoomLayouts = Field(default_factory=RoomLayouts)
-    width: PositiveRange = _range(3.0, 7.0)
-    open_width: PositiveRange = _range(6.0, 12.0)
-    corridor_width: PositiveRange = _range(1.2, 2.2)
+    width: RoomLength = _range(3.0, 7.0)
+    open_width: RoomLength = _range(6.0, 12.0)
+    corridor_width: RoomLength = _range(1.2, 2.2)
     depth: Annotated[Range, AfterValidator(_inside(0.05, 1.0))] = _range(0.6, 1.0)
-    height: PositiveRange = _range(2.4, 3.2)
-    camera_height: PositiveRange = _range(1.0, 1.7)
+    height: RoomLength = _range(2.4, 3.2)
+    camera_height: RoomLength = _range(1.0, 1.7)
     yaw: Annotated[Range, AfterValidator(_inside(-0.6, 0.6))] = _range(-0.35, 0.35)
     partitions: Count = _range(1, 3)
     windows: Count = _range(0, 2)
@@ -447,6 +516,14 @@ class FamilyConfig(OmitsNone):
                 f"({self.rig.fx.low:g} * {self.rig.baseline.low:g}) gives near {near:.4g} m, "
                 f"{FAR_FRACTION} * far {far:.4g} m; raise disparity.high, rig.fx or "
                 f"rig.baseline, or lower disparity.low or rig.doffs")
+        far_depth, view = largest_extent(self)
+        if max(far_depth, view) > MAX_EXTENT:
+            raise ValueError(
+                f"the far depth (rig.fx high {self.rig.fx.high:g} * rig.baseline high "
+                f"{self.rig.baseline.high:g} / (disparity.low {self.disparity.low:g} + "
+                f"rig.doffs {self.rig.doffs:g}) = {far_depth:.4g} m) or the view's size "
+                f"there ({view:.4g} m) is above {MAX_EXTENT:g} m: raise disparity.low or "
+                f"lower rig.fx, rig.baseline or rig.width")
         if self.family == "flying" and (size := smallest_flying_object(self)) < MIN_OBJECT_SIZE:
             raise ValueError(
                 f"flying objects can be {size:.3g} m across, below {MIN_OBJECT_SIZE} m: raise "
@@ -492,6 +569,16 @@ def depth_span(cfg: FamilyConfig) -> tuple[float, float, float, float]:
     near = fb / (cfg.disparity.high + cfg.rig.doffs)
     far = FAR_FRACTION * fb / (cfg.disparity.low + cfg.rig.doffs)
     return MIN_DEPTH_SPAN[cfg.family], far - near, near, far
+
+
+def largest_extent(cfg: FamilyConfig) -> tuple[float, float]:
+    """``(far depth, view size there)`` in metres at their largest: the far depth
+    ``fx B / (d_min + doffs)`` at the high ``fx``, ``B``, and the view's larger side at
+    that depth, ``max(width, height) / fx * far = max(width, height) B / (d_min + doffs)``
+    (whatever ``fx``). Needs ``disparity.low + rig.doffs > 0``."""
+    d = cfg.disparity.low + cfg.rig.doffs
+    far = cfg.rig.fx.high * cfg.rig.baseline.high / d
+    return far, max(cfg.rig.width, cfg.rig.height) * cfg.rig.baseline.high / d
 
 
 def smallest_flying_object(cfg: FamilyConfig) -> float:

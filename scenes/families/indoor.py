@@ -379,10 +379,12 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[SceneSpec, dict
     things = _things(s, cfg, rng)
 
     ceiling_lamps = []
-    for _ in range(2):  # inside a random cell of the plan, under the ceiling
+    for _ in range(2):  # inside a random cell of the plan, under the ceiling (in front of
+        # the camera where the cell reaches there; a cell wholly behind it: at its far end)
         cx0, cx1, cy0, cy1 = room.cells[int(rng.integers(len(room.cells)))]
         ceiling_lamps.append(s.camera_point(np.array([
-            rng.uniform(cx0, cx1), rng.uniform(max(cy0, 0.0), cy1), room.height - 0.1])))
+            rng.uniform(cx0, cx1), rng.uniform(min(max(cy0, 0.0), cy1), cy1),
+            room.height - 0.1])))
     lights = [{"type": "constant", "radiance": float(rng.uniform(0.2, 0.5))}]
     lights += [{"type": "point", "position": lamp.tolist(),
                 "intensity": float(rng.uniform(0.1, 0.3)) * far**2} for lamp in ceiling_lamps]
