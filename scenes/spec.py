@@ -22,6 +22,7 @@ See docs/scene-format.md for the complete format.
 from __future__ import annotations
 
 import json
+import re
 import types
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -912,6 +913,23 @@ class SceneSpec(Strict):
         return cls.from_dict(read_structured(path), str(path), base_dir=path.parent.resolve())
 
 
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2's floats: ``1e-3`` and ``2E5`` are numbers
+    (YAML 1.1, PyYAML's default, wants ``1.0e-3`` and reads ``1e-3`` as a string)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+
+
+def load_yaml(text: str) -> Any:
+    """Parse YAML text (safe: plain data only) with YAML 1.2's exponent floats; config
+    files and ``--set`` values read through this one parser."""
+    return yaml.load(text, Loader=_Loader)
+
+
 def read_structured(path: Path) -> Any:
     """Parse a JSON (``.json``) or YAML file, raising :class:`SpecError` on any problem:
     unreadable, not UTF-8, not valid JSON/YAML, or nested too deeply to parse."""
@@ -920,7 +938,7 @@ def read_structured(path: Path) -> Any:
     kind = "JSON" if path.suffix.lower() == ".json" else "YAML"
     try:
         text = path.read_bytes().decode("utf-8")
-        return json.loads(text) if kind == "JSON" else yaml.safe_load(text)
+        return json.loads(text) if kind == "JSON" else load_yaml(text)
     except OSError as exc:
         raise SpecError(f"{path}: cannot read: {exc.strerror or exc}") from None
     except UnicodeDecodeError as exc:

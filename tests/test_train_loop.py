@@ -97,6 +97,19 @@ def test_bad_training_config_names_file_and_key(corpus, tmp_path):
     assert res.returncode == 2 and "optim.lr" in res.stderr and "Traceback" not in res.stderr
 
 
+def test_exponent_floats_read_as_numbers_in_files_and_set(corpus, tmp_path):
+    # YAML 1.1 (PyYAML's default) reads 1e-3 as a string; configs read YAML 1.2 floats
+    cfg = write_config(tmp_path, corpus, steps=2)
+    text = cfg.read_text()
+    assert "lr: 0.001" in text
+    cfg.write_text(text.replace("lr: 0.001", "lr: 5e-4"))
+    assert load_train_config(cfg).optim.lr == 5e-4
+    assert load_train_config(cfg, ["optim.lr=2E-3"]).optim.lr == 2e-3
+    assert load_train_config(cfg, ["optim.lr=+1.5e-4"]).optim.lr == 1.5e-4
+    with pytest.raises(SpecError, match=r"optim\.lr"):
+        load_train_config(cfg, ["optim.lr=1e"])  # not a number: still a clear error
+
+
 def test_shipped_training_config_is_valid():
     cfg = load_train_config(Path(__file__).resolve().parents[1] / "configs/train/small.yaml")
     assert cfg.mocha().backbone == "mobilenetv2_100"

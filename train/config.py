@@ -15,7 +15,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 
 from mocha import MoChaConfig
 from scenes.errors import SpecError
-from scenes.spec import OmitsNone, Strict, format_validation_error, read_structured
+from scenes.spec import OmitsNone, Strict, format_validation_error, load_yaml, read_structured
 from train.formats import FORMATS, STREAMED, is_url
 
 
@@ -114,7 +114,7 @@ def override(data: dict, assignment: str, source: str, flag: str = "--set") -> N
         if not isinstance(node, dict):
             raise SpecError(f"{flag} {assignment}: '{key}' is not a section of {source}")
     try:
-        node[keys[-1]] = yaml.safe_load(raw)
+        node[keys[-1]] = load_yaml(raw)
     except yaml.YAMLError as exc:
         raise SpecError(f"{flag} {assignment}: the value is not valid YAML: "
                         f"{str(exc).splitlines()[0]}") from None
