@@ -22,7 +22,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from PIL import Image, ImageOps
+from PIL import Image, ImageOps, UnidentifiedImageError
 from scipy import ndimage
 
 from scenes.colour import srgb_to_linear
@@ -83,6 +83,9 @@ def read_photo(path: Path, field: str, sha256: str | None = None) -> np.ndarray:
                         f"sha256 differs)")
     try:
         return srgb_to_linear(_decode(raw))
+    except UnidentifiedImageError:  # its message names a BytesIO object, not the file
+        raise SpecError(f"{field}.path: cannot read image {path}: not an image file "
+                        f"(Pillow cannot identify it; PNG or JPEG needed)") from None
     except Exception as exc:  # Pillow raises many types for malformed files
         why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise SpecError(f"{field}.path: cannot read image {path}: {why}") from None
@@ -135,12 +138,14 @@ def pool_images(folder: str) -> tuple[Path, ...]:
 
 
 def pool_fingerprint(folder: str) -> dict:
-    """What a texture pool holds, for ``dataset.json``: its folder, the image count, and
-    the sha256 of the listing (relative path and size of each image, one a line)."""
+    """What the texture pool in ``folder`` holds, for ``dataset.json``: the image count
+    and the sha256 of the listing (relative path and size of each image, one a line).
+    The folder itself is left out: a built-in pool's cache folder differs between
+    machines, and the config records the pool as written."""
     images = pool_images(folder)
     listing = "".join(f"{p.relative_to(folder).as_posix()}\t{p.stat().st_size}\n"
                       for p in images)
-    return {"folder": folder, "images": len(images),
+    return {"images": len(images),
             "listing_sha256": hashlib.sha256(listing.encode()).hexdigest()}
 
 

@@ -80,11 +80,24 @@ def test_a_tiny_corpus_copies_the_builtin_photos_into_its_sample(tmp_path, cache
     generate(path, out, 1, seed=0, spp=1, size=(32, 24))
     meta = json.loads((out / "dataset.json").read_text())
     assert meta["config"]["textures"]["pool"] == POOL
-    assert meta["texture_pool"]["folder"] == str(cache)
     assert meta["texture_pool"]["images"] == len(BUILTIN_POOLS["scikit-image"])
+    assert str(tmp_path) not in (out / "dataset.json").read_text()  # no machine's path
     line = json.loads((out / "manifest.jsonl").read_text().splitlines()[-1])
     records = line["params"]["textures"]
     assert records
     sample = out / "samples" / "000000"
     for r in records:
         assert file_sha256(sample / r["file"]) == r["sha256"]
+
+
+def test_a_corpus_resumes_on_a_machine_whose_cache_is_elsewhere(tmp_path, cache, monkeypatch):
+    path = tmp_path / "flying.yaml"
+    path.write_text(CONFIG + f"textures: {{pool: {POOL}, probability: 1.0}}\n")
+    out = tmp_path / "corpus"
+    assert generate(path, out, 1, seed=0, spp=1, size=(32, 24))["done"] == 1
+    other = tmp_path / "other-cache"
+    monkeypatch.setenv("XDG_CACHE_HOME", str(other))
+    pool_images.cache_clear()
+    result = generate(path, out, 2, seed=0, spp=1, size=(32, 24))
+    assert (result["skipped"], result["done"]) == (1, 1)
+    assert pool_images(str(builtin_pool("scikit-image")))[0].is_relative_to(other)
