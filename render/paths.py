@@ -10,6 +10,7 @@ the path.
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 from scenes.errors import SpecError
@@ -60,3 +61,32 @@ def check_output_file(path: Path | str) -> Path:
         raise SpecError(f"{path}: file is not writable")
     _writable_ancestor(path, "file")
     return path
+
+
+#: Marks in the names of atomic writers' temporaries (``.NAME.tmp-PID`` files and
+#: folders, ``.NAME.old-PID`` folders being replaced): :func:`temporary`.
+TEMPORARY_MARKS = (".tmp-", ".old-")
+
+
+def temporary(path: Path | str, mark: str = ".tmp-") -> Path:
+    """The temporary sibling ``.NAME.tmp-PID`` (or ``.old-``) that an atomic writer of
+    ``path`` fills and renames; :func:`drop_stale_temporaries` knows the pattern."""
+    path = Path(path)
+    return path.with_name(f".{path.name}{mark}{os.getpid()}")
+
+
+def drop_stale_temporaries(folder: Path | str) -> list[Path]:
+    """Remove every :func:`temporary` (file or folder) in ``folder`` (not below it), as
+    left by a killed writer; returns what was removed. Call only where no writer of that
+    folder can be running (a resume, before any work)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    stale = sorted(p for p in folder.iterdir() if p.name.startswith(".")
+                   and any(m in p.name for m in TEMPORARY_MARKS))
+    for p in stale:
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            p.unlink(missing_ok=True)
+    return stale

@@ -25,7 +25,7 @@ from render.io import (
     write_text,
 )
 from render.masks import nocc_from_masks
-from render.paths import check_output_folder
+from render.paths import check_output_folder, temporary
 from render.rig import StereoRig
 from render.truth.layers import write_second_layer
 from render.truth.views import ViewTruth
@@ -142,13 +142,13 @@ def atomic_folder(target: Path, fill: Callable[[Path], None], overwrite: bool = 
     """
     target = check_output_folder(target, overwrite)
     target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.parent / f".{target.name}.tmp-{os.getpid()}"
+    tmp = temporary(target)
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
     try:
         fill(tmp)
         if target.exists():
-            old = target.parent / f".{target.name}.old-{os.getpid()}"
+            old = temporary(target, ".old-")
             os.rename(target, old)
             os.rename(tmp, target)
             shutil.rmtree(old)

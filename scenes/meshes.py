@@ -68,13 +68,14 @@ def load_mesh(shape: ShapeSpec, base_dir: Path | None, field: str = "shape") -> 
     """
     if shape.path is not None:
         path = resolve_path(shape.path, base_dir)
-        name = str(shape.path)
+        name = f"{field}.path: {shape.path}"  # errors name the field and the file
         if not path.is_file():
             raise SpecError(f"{field}.path: mesh file not found: {name}")
         try:
             loaded = trimesh.load(path, force="mesh", process=False)
         except Exception as exc:  # trimesh raises many types for malformed files
-            raise SpecError(f"{name}: cannot read mesh ({type(exc).__name__}: {exc})") from None
+            why = str(exc).splitlines()[0] if str(exc) else ""
+            raise SpecError(f"{name}: cannot read mesh ({type(exc).__name__}: {why})") from None
         if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
             raise SpecError(f"{name}: mesh file holds no triangles")
         vertices = np.asarray(loaded.vertices, dtype=np.float64)

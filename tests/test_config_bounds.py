@@ -132,7 +132,7 @@ def test_a_range_past_the_scene_format_is_refused_naming_its_key(key, value, bou
 def test_a_far_depth_past_the_largest_extent_is_refused():
     """fx 1e6 and a 1 km baseline would put the backdrop 2.5e8 m away (the scene format
     refuses transforms above 1e6): refused at validation, naming the keys."""
-    with pytest.raises(ValidationError, match="rig.fx high") as info:
+    with pytest.raises(ValidationError, match=r"rig\.fx high") as info:
         FamilyConfig.model_validate({"family": "flying",
                                      "rig": {"fx": [1e6, 1e6], "baseline": [1e3, 1e3]}})
     assert f"{MAX_EXTENT:g} m" in str(info.value)

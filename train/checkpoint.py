@@ -11,6 +11,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from render.paths import temporary
+
 
 def rng_states() -> dict[str, Any]:
     states = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(),  # noqa: NPY002
@@ -32,7 +34,7 @@ def save(path: Path, step: int, model, optimizer, scheduler, scaler, config: dic
     """Write a checkpoint atomically (``model`` unwrapped from DDP)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp = temporary(path)
     torch.save({"step": step, "model": model.state_dict(), "optimizer": optimizer.state_dict(),
                 "scheduler": scheduler.state_dict(), "scaler": scaler.state_dict(),
                 "rng": rng_states(), "config": config}, tmp)

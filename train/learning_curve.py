@@ -19,6 +19,7 @@ from pathlib import Path
 import torch
 from matplotlib.figure import Figure
 
+from render.paths import drop_stale_temporaries, temporary
 from scenes.errors import SpecError
 from train.config import TrainConfig
 from train.evaluate import ModelMethod, evaluate, load_model
@@ -65,6 +66,7 @@ def train_with_curve(cfg: TrainConfig, run: Path, held_out: Path, fmt: str, poin
     """
     run = Path(run)
     run.mkdir(parents=True, exist_ok=True)
+    drop_stale_temporaries(run)  # the curve a killed call was rewriting
     rows = read_curve(run)
     done = {r["step"] for r in rows}
 
@@ -75,7 +77,7 @@ def train_with_curve(cfg: TrainConfig, run: Path, held_out: Path, fmt: str, poin
 
     path = run / CURVE
     if path.is_file() and len(rows) < len(path.read_text().splitlines()):  # a torn line
-        tmp = path.with_suffix(".tmp")
+        tmp = temporary(path)
         tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
         tmp.replace(path)
     if 0 not in done:

@@ -24,6 +24,7 @@ from torch.utils.data import DataLoader, DistributedSampler
 from torch.utils.tensorboard import SummaryWriter
 
 from mocha import MoChaV2
+from render.paths import drop_stale_temporaries
 from scenes.errors import SpecError
 from train import checkpoint, distributed
 from train.augment import AugmentConfig, Augmentor
@@ -145,6 +146,8 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = True,
     last = run_dir / "checkpoints" / "last.pt"
     if cfg.init is not None and not (resume and last.exists()):
         init_weights(model, Path(cfg.init), ctx.device)
+    if ctx.main:
+        drop_stale_temporaries(last.parent)  # a checkpoint a killed run was writing
     if resume and last.exists():
         state = checkpoint.load(last, map_location=ctx.device)
         model.load_state_dict(state["model"])

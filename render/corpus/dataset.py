@@ -22,6 +22,7 @@ import numpy as np
 
 from render.io import read_pfm, read_png
 from render.masks import Mask
+from render.paths import temporary
 from scenes.errors import SpecError
 
 GENERATOR = "mocha-synth"
@@ -62,7 +63,7 @@ def sha256(path: Path) -> str:
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp = temporary(path)
     tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
     os.replace(tmp, path)
 

@@ -5,7 +5,8 @@ A job is one sample: ``Job(index, kind, payload)`` where ``kind`` is ``"family"`
 (payload: a scene dict). Workers build the scene, render it into
 ``samples/NNNNNN`` (atomic folder) and return its manifest entry; only the driver
 appends manifest lines, so the manifest never holds a line for an unfinished sample.
-A failing job is retried once, then recorded as ``failed`` with its error; the job
+A failing job is retried once, then recorded as ``failed`` with its error (in the
+manifest, and as one ``error: sample NNNNNN failed: ...`` line on stderr); the job
 goes on and the counts say how many failed. A pool worker that dies hard (SIGKILL, a
 segfault, the out-of-memory killer) counts as a failed attempt with the cause
 ("worker died: signal SIGKILL"); it is replaced by a fresh process and the other
@@ -27,7 +28,6 @@ from __future__ import annotations
 import ctypes
 import gc
 import os
-import shutil
 import signal
 import sys
 import time
@@ -41,6 +41,7 @@ from typing import Any
 
 from render.corpus.dataset import Dataset, sample_id
 from render.names import ENGINES
+from render.paths import drop_stale_temporaries
 from scenes.errors import SpecError
 
 #: Attempts per sample before it is recorded as failed.
@@ -147,11 +148,10 @@ def _error_line(exc: BaseException) -> str:
 
 
 def clean_stale(ds: Dataset) -> None:
-    """Remove temporary sample folders left by killed workers (no writer may be running)."""
-    for tmp in (ds.root / "samples").glob(".*.tmp-*"):
-        shutil.rmtree(tmp, ignore_errors=True)
-    for tmp in (ds.root / "samples").glob(".*.old-*"):
-        shutil.rmtree(tmp, ignore_errors=True)
+    """Remove the temporaries killed writers left (sample folders being filled or
+    replaced, ``dataset.json`` being rewritten); no writer may be running."""
+    drop_stale_temporaries(ds.root)
+    drop_stale_temporaries(ds.root / "samples")
 
 
 def pending(ds: Dataset, jobs: Iterable[Job]) -> tuple[list[Job], int]:
@@ -181,9 +181,12 @@ class _Driver:
             self.attempts[job.index] = self.attempts.get(job.index, 0) + 1
             if self.attempts[job.index] < ATTEMPTS and not final:
                 return True
+            line = _error_line(exc)
             self.ds.append({"id": sample_id(job.index), "index": job.index, "status": "failed",
-                            "error": _error_line(exc), **job.extra})
+                            "error": line, **job.extra})
             self.counts["failed"] += 1
+            print(f"error: sample {sample_id(job.index)} failed: {line}", file=sys.stderr,
+                  flush=True)
         if self.progress is not None:
             self.progress(sum(self.counts.values()), self.total)
         return False

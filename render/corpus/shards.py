@@ -41,7 +41,7 @@ from typing import Any
 
 from render.corpus.check import SampleCheck, check_contents
 from render.corpus.dataset import Dataset, sample_id, sha256, write_json_atomic
-from render.paths import check_output_folder
+from render.paths import check_output_folder, drop_stale_temporaries, temporary
 from render.sample_folder import SAMPLE_FILES
 from scenes.errors import SpecError
 
@@ -85,7 +85,7 @@ def write_shard(path: Path, samples: list[tuple[str, Path, dict[str, str]]]) -> 
     """Write one shard atomically from ``(key, sample folder, {file: sha256})`` triples
     (the manifest's ``files``); returns its index entry. A file whose bytes do not match
     its recorded sha256 is a :class:`SpecError` (nothing is written)."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp = temporary(path)
     try:
         with open(tmp, "wb") as f:
             with tarfile.open(fileobj=f, mode="w", format=tarfile.USTAR_FORMAT) as tar:
@@ -160,8 +160,7 @@ class CorpusShards:
 
     def _open(self) -> None:
         self.out.mkdir(parents=True, exist_ok=True)
-        for stale in self.out.glob(".shard-*.tmp-*"):
-            stale.unlink(missing_ok=True)
+        drop_stale_temporaries(self.out)  # shards and the index a killed run left
         self.shards = {}
         path = self.out / INDEX
         if not path.is_file():
