@@ -18,6 +18,7 @@ from render.mitsuba.renderer import MitsubaRenderer
 from render.pipeline import ground_truth, render_sample
 from render.sample_assets import SampleAssets
 from render.truth.edges import RiskyGeometry, edge_mask, exhaustive_edge_mask
+from render.truth.outlines import MeshEdges
 from render.truth.views import pixel_rays, view_truth
 from scenes.families import load_family_config, sample_scene
 from scenes.spec import SceneSpec
@@ -33,7 +34,7 @@ def _both_edges(spec: SceneSpec):
     for view in (0, 1):
         fast = g.truth(view)
         ref = view_truth(g.caster, g.rig.nominal(), view, g.table, g.particles[view],
-                         spec.fog, risky=None)
+                         spec.fog, risky=g.risky, exhaustive=True)
         yield view, fast, ref
 
 
@@ -73,14 +74,15 @@ def _wire_scene(y: float, radius: float, thin: bool) -> SceneSpec:
     return SceneSpec.from_dict(scene_dict(rig_dict(baseline=0.3), [wall, wire]))
 
 
-def test_a_wire_between_pixel_centres_is_found_through_its_thin_bounds():
+@pytest.mark.parametrize("thin", [True, False])
+def test_a_wire_between_pixel_centres_is_found_through_its_outline(thin):
     """A wire 0.3 px thick on the line v = 30 between centre rows 29.5 and 30.5: no
     centre ray hits it, the sub-pixel rays of rows 29 and 30 do (disparity 6 against the
-    wall's 3). Its thin-tagged pieces make those pixels candidates, and so does its
-    narrow projection on its own (under SMALL_PX); without either the adaptive test would
+    wall's 3). Its outline (the tessellated cylinder's contour) makes those pixels
+    candidates, tagged ``thin`` or not; without any geometry the adaptive test would
     miss the wire."""
     f, z = 80.0, 4.0
-    spec = _wire_scene(y=(30.0 - 36.0) * z / f, radius=0.15 * z / f, thin=True)
+    spec = _wire_scene(y=(30.0 - 36.0) * z / f, radius=0.15 * z / f, thin=thin)
     g = ground_truth(spec)
     rig = g.rig.nominal()
     origin, dirs, z_per_t = pixel_rays(rig, 0)
@@ -88,17 +90,12 @@ def test_a_wire_between_pixel_centres_is_found_through_its_thin_bounds():
     assert not (hits.index == 1).any()  # the wire is between the centres
     disparity = rig.disparity_from_depth(hits.t * z_per_t)
     instance = np.where(np.isfinite(hits.t), hits.index + 1, 0)
-    ref = exhaustive_edge_mask(g.caster, rig, 0).reshape(rig.height, rig.width)
+    ref = exhaustive_edge_mask(g.caster, rig, 0, g.risky.closed).reshape(rig.height, rig.width)
     rows = np.nonzero(ref.any(axis=1))[0]
     assert set(rows) == {29, 30} and ref[29].sum() > 40
     fast = edge_mask(g.caster, rig, 0, disparity, instance, g.risky)
     np.testing.assert_array_equal(fast.reshape(ref.shape), ref)
-    none = np.zeros((0, 8, 3))
-    for risky in (dataclasses.replace(g.risky, small=none),
-                  dataclasses.replace(g.risky, thin=none)):
-        fast = edge_mask(g.caster, rig, 0, disparity, instance, risky)
-        np.testing.assert_array_equal(fast.reshape(ref.shape), ref)
-    blind = RiskyGeometry(thin=none, small=none)
+    blind = dataclasses.replace(g.risky, meshes=MeshEdges.empty(), primitives=())
     assert not edge_mask(g.caster, rig, 0, disparity, instance, blind).any()
 
 
@@ -178,15 +175,23 @@ def test_the_geometry_only_scene_gives_the_truth_of_the_image_scene():
         assert has(a.masks, Mask.VALID).mean() > 0.3
 
 
-def test_risky_geometry_holds_thin_pieces_and_every_bound():
-    spec = _wire_scene(y=0.0, radius=0.01, thin=True)
+def test_risky_geometry_holds_every_surface_and_which_are_closed():
+    """Primitives and area lights are kept for tessellation per view; mesh edges are
+    welded (a quad's diagonal is a fold, its four sides its boundary); a cube is
+    closed with outward normals, a rectangle is not."""
+    quad = {"type": "mesh", "vertices": [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]],
+            "faces": [[0, 1, 2], [0, 2, 3]]}
+    objects = [{"name": "wall", "shape": {"type": "rectangle"},
+                "to_world": affine((8, 8, 1), (0, 0, 8.0))},
+               {"name": "box", "shape": {"type": "cube"}, "to_world": affine((1, 1, 1),
+                                                                             (0, 0, 4.0))},
+               {"name": "quad", "shape": quad, "to_world": affine((1, 1, 1), (2, 0, 5.0))}]
+    lights = [{"type": "constant"}, {"type": "area", "to_world": affine((1, 1, 1), (0, 3, 5))}]
+    spec = SceneSpec.from_dict(scene_dict(rig_dict(), objects, lights=lights))
     risky = RiskyGeometry.from_spec(spec, SampleAssets())
-    assert risky.small.shape == (2, 8, 3)  # wall and wire
-    assert len(risky.thin) == 64  # the 6 m wire cut along its axis (2 cm across)
-    span = risky.thin[..., 0]
-    assert span.min() == pytest.approx(-3.0) and span.max() == pytest.approx(3.0)
-    plain = RiskyGeometry.from_spec(_wire_scene(y=0.0, radius=0.01, thin=False), SampleAssets())
-    assert len(plain.thin) == 0
+    assert [p.kind for p in risky.primitives] == ["rectangle", "cube", "rectangle"]
+    assert risky.meshes.boundary.shape == (4, 2, 3) and risky.meshes.folds.shape == (1, 2, 3)
+    assert risky.closed.tolist() == [0, 0, 1, 0, 0]
 
 
 def test_file_hashes_come_from_the_bytes_written(tmp_path):

@@ -11,7 +11,8 @@ material classes and the uint16 mask bitfield:
   something first (by more than :data:`OCCLUSION_TOLERANCE` of the distance).
 * EDGE where the 4x4 sub-pixel rays of the pixel (at (k + 0.5) / 4) see disparities
   spread by more than 1 px; a no-hit sub-ray counts as disparity 0
-  (:mod:`render.truth.edges`: cast for candidate pixels only, or for all as reference).
+  (:mod:`render.truth.edges`: cast for candidate pixels only, or for all as reference;
+  sub-rays through the cracks of closed meshes cast again).
 * SPECULAR / TRANSPARENT / TEXTURELESS from the hit surface's material, THIN from its
   ``thin`` tag, PARTICLE where a ``particle``-tagged object lies in front of the
   surface (particles never change depth or disparity).
@@ -163,12 +164,14 @@ def fog_transmittance(fog: FogSpec, centre: np.ndarray, origin: np.ndarray, dirs
 
 def view_truth(caster: RayCaster, rig: StereoRig, view: int, table: SurfaceTable,
                particles: RayCaster | None = None, fog: FogSpec | None = None,
-               risky: RiskyGeometry | None = None) -> ViewTruth:
+               risky: RiskyGeometry | None = None, exhaustive: bool = False) -> ViewTruth:
     """Ground truth of one view (0 = left, 1 = right).
 
-    ``risky``, the scene's thin and small pieces, selects the adaptive EDGE test
-    (:func:`render.truth.edges.edge_mask`); None casts every pixel's sub-pixel rays (the
-    reference, :func:`render.truth.edges.exhaustive_edge_mask`), with the same result.
+    ``risky``, the scene's surfaces as the EDGE test needs them, selects the adaptive
+    EDGE test (:func:`render.truth.edges.edge_mask`); ``exhaustive`` (or no ``risky``)
+    casts every pixel's sub-pixel rays instead (the reference,
+    :func:`render.truth.edges.exhaustive_edge_mask`, re-casting rays through the cracks
+    of ``risky``'s closed surfaces), with the same result.
     """
     h, w = rig.height, rig.width
     origin, dirs, z_per_t = pixel_rays(rig, view)
@@ -188,8 +191,8 @@ def view_truth(caster: RayCaster, rig: StereoRig, view: int, table: SurfaceTable
     out_of_view, occluded = _visibility_bits(caster, rig, view, points)
     masks[hit] |= (np.where(out_of_view, Mask.OUT_OF_VIEW, 0)
                    | np.where(occluded, Mask.OCCLUDED, 0)).astype(np.uint16)
-    if risky is None:
-        edge = exhaustive_edge_mask(caster, rig, view)
+    if risky is None or exhaustive:
+        edge = exhaustive_edge_mask(caster, rig, view, None if risky is None else risky.closed)
     else:
         edge = edge_mask(caster, rig, view, disparity, instance, risky)
     masks[edge] |= Mask.EDGE
