@@ -278,3 +278,27 @@ def edge_mask(caster: RayCaster, rig: StereoRig, view: int, disparity: np.ndarra
         part = px[start:start + BATCH_PIXELS]
         out[part] = subpixel_spread(caster, rig, view, part, risky.closed) > EDGE_SPREAD_PX
     return out
+
+
+def compare_with_reference(caster: RayCaster, rig: StereoRig, view: int,
+                           risky: RiskyGeometry) -> dict[str, int]:
+    """The adaptive test against the reference on one view (tests, bench/edge_masks.py):
+    EDGE pixels of :func:`exhaustive_edge_mask`, candidates of :func:`edge_candidates`,
+    reference EDGE pixels that are no candidate (``missed``), pixels where
+    :func:`edge_mask` differs from the reference (``differ``), and reference EDGE
+    pixels that the pixel-centre rules alone (no outlines) would miss (``centre_missed``,
+    what the scene asks of the outlines)."""
+    u, v = (np.arange(rig.width * rig.height) % rig.width + 0.5,
+            np.arange(rig.width * rig.height) // rig.width + 0.5)
+    origin, dirs, norm = _rays(rig, view, u, v)
+    hits = caster.cast(origin, dirs)
+    disparity = rig.disparity_from_depth(hits.t / norm)
+    instance = np.where(np.isfinite(hits.t), hits.index + 1, 0)
+    ref = exhaustive_edge_mask(caster, rig, view, risky.closed)
+    cand = edge_candidates(caster, rig, view, disparity, instance, risky)
+    fast = edge_mask(caster, rig, view, disparity, instance, risky)
+    pd, pi = _padded_centres(caster, rig, view, disparity, instance)
+    centre = (_instance_changes(pi) | _steep(pd)).ravel()
+    return {"pixels": rig.width * rig.height, "edge": int(ref.sum()),
+            "candidates": int(cand.sum()), "missed": int((ref & ~cand).sum()),
+            "differ": int((ref != fast).sum()), "centre_missed": int((ref & ~centre).sum())}
