@@ -16,11 +16,12 @@ the families and the stress suites). A pixel is a candidate where
 * its 3 x 3 neighbourhood of pixel-centre rays (those of the view, and a ring cast just
   outside the image) sees more than one instance (or the sky), whatever the
   disparities (:func:`_instance_changes`), or
-* the disparities of that neighbourhood span more than :data:`RANGE_PX`
-  (:func:`_steep`), or
-* it lies within 2 px of the image outline of any surface
+* the disparities of that neighbourhood bound the sub-ray spread of a smooth surface
+  above :data:`STEEP_PX` (:func:`_steep`), or
+* it lies within 2 px of the visible image outline of any surface
   (:mod:`render.truth.outlines`: boundary and contour edges of meshes, tessellated
-  primitives and area lights, thin steep faces), so that no tag is needed.
+  primitives and area lights, sharp creases, thin steep faces), so that no tag is
+  needed.
 """
 
 from __future__ import annotations
@@ -45,10 +46,13 @@ from scenes.spec import AreaLight, SceneSpec
 EDGE_SPREAD_PX = 1.0
 #: Sub-pixel rays per axis for the EDGE test.
 EDGE_SUBSAMPLES = 4
-#: Span (max - min, pixels) of the 3 x 3 pixel-centre disparities above which a pixel is
-#: a candidate (:func:`_steep`): 2/3 of EDGE_SPREAD_PX, since a continuous surface
-#: spreads its sub-rays by at most 1.5 x that span (docs/decisions.md).
-RANGE_PX = EDGE_SPREAD_PX / 1.5
+#: Bound (pixels) on the sub-ray spread of a smooth surface above which a pixel is a
+#: candidate (:func:`_steep`): a quarter pixel below EDGE_SPREAD_PX, for mild creases
+#: and third-order terms (docs/decisions.md).
+STEEP_PX = 0.75
+#: Factor on the span of the residual of the affine fit over the 3 x 3 centres in the
+#: bound of :func:`_steep` (a quadratic surface needs 0.70; docs/decisions.md).
+RESIDUAL_FACTOR = 1.5
 #: Pixels whose sub-pixel rays are cast in one batch (bounds memory at ~1M rays).
 BATCH_PIXELS = (1 << 20) // EDGE_SUBSAMPLES**2
 #: Offsets (pixels, along u and v) of the sub-ray cast again where one went through a
@@ -214,8 +218,7 @@ class RiskyGeometry:
         """(H, W) bool pixels near the visible image outline of any surface in camera
         ``view`` (:func:`render.truth.outlines.outline_pixels`; exact outside
         ``covered``)."""
-        # a tessellated primitive's facets are not the surface: its outline only
-        edges = MeshEdges.concatenate([self.meshes, *(p.edges(rig, view).without_faces()
+        edges = MeshEdges.concatenate([self.meshes, *(p.edges(rig, view)
                                                       for p in self.primitives)])
 
         def depth_at(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -250,13 +253,22 @@ def _instance_changes(instance: np.ndarray) -> np.ndarray:
 
 
 def _steep(padded: np.ndarray) -> np.ndarray:
-    """(H, W) bool: the 3 x 3 pixel-centre disparities span more than :data:`RANGE_PX`
-    (``padded`` (H + 2, W + 2), the image with a ring around; float32 suffices for a
-    candidate test: docs/decisions.md)."""
+    """(H, W) bool: the bound 0.75 (|a| + |b|) + RESIDUAL_FACTOR * span(r) on the
+    sub-ray spread exceeds :data:`STEEP_PX`, with a, b the central differences of the
+    pixel-centre disparities along u and v and r what the affine function
+    d(c) + a du + b dv leaves of the 3 x 3 centres (exact for a plane: r = 0 and the
+    sub-rays span 0.75 px along each axis; docs/decisions.md). ``padded``
+    (H + 2, W + 2), the image with a ring around (float32 suffices for a candidate
+    test: its rounding is far below the quarter pixel of margin)."""
     d = padded.astype(np.float32)
     h, w = d.shape[0] - 2, d.shape[1] - 2
-    views = [d[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)]
-    return np.maximum.reduce(views) - np.minimum.reduce(views) > RANGE_PX
+    at = {(dy, dx): d[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
+          for dy in (-1, 0, 1) for dx in (-1, 0, 1)}
+    a = (at[0, 1] - at[0, -1]) / 2
+    b = (at[1, 0] - at[-1, 0]) / 2
+    r = [at[dy, dx] - at[0, 0] - a * dx - b * dy for dy, dx in at]
+    span = np.maximum.reduce(r) - np.minimum.reduce(r)
+    return 0.75 * (np.abs(a) + np.abs(b)) + RESIDUAL_FACTOR * span > STEEP_PX
 
 
 def edge_candidates(caster: RayCaster, rig: StereoRig, view: int, disparity: np.ndarray,

@@ -17,6 +17,10 @@ view are rasterised with a margin (:func:`outline_pixels`): a pixel left unmarke
 no outline anywhere in its 3 x 3 neighbourhood of pixel squares, so the disparity seen
 there is continuous (docs/decisions.md, "EDGE: a conservative adaptive test").
 
+Sharp creases (two faces turned alike whose disparity gradients differ by more than
+:data:`CREASE_PX`: a kerb, a ledge) are outlined as well: the pixel-centre test
+assumes the disparity smooth at the scale of a pixel (docs/decisions.md).
+
 Thin *and* steep triangles (projected narrower than :data:`THIN_PX` with a disparity
 range over their corners above :data:`THIN_RANGE_PX`) are outlined too: a steep facet
 too narrow for any pixel centre to sample its slope.
@@ -47,6 +51,9 @@ MARGIN_PX = 2
 THIN_PX = 1.5
 #: ... and are outlined when their corners' disparities span more than this (pixels).
 THIN_RANGE_PX = 0.25
+#: Folds whose faces' disparity gradients differ by more than this (pixels per pixel,
+#: L1) are outlined as sharp creases (:func:`sharp_creases`).
+CREASE_PX = 0.25
 #: An outline sample is hidden where a surface lies nearer than it by more than this
 #: fraction of its depth (float32 hits on the edge itself stay well inside).
 HIDDEN_REL = 1e-3
@@ -62,28 +69,33 @@ class MeshEdges:
         folds: (F, 2, 3) float64 endpoints of edges shared by exactly two faces.
         normals: (F, 2, 3) float64 normals (unnormalised) of the two faces of each fold.
         triangles: (T, 3, 3) float64 corners of every face (for the thin, steep ones).
+        creases: (F,) bool: the fold may be a crease of the surface (False for the folds
+            of a smooth primitive's tessellation, which only outline its contour).
     """
 
     boundary: np.ndarray
     folds: np.ndarray
     normals: np.ndarray
     triangles: np.ndarray
+    creases: np.ndarray
 
     @classmethod
     def empty(cls) -> MeshEdges:
         z = np.zeros((0, 2, 3))
-        return cls(z, z, z, np.zeros((0, 3, 3)))
+        return cls(z, z, z, np.zeros((0, 3, 3)), np.zeros(0, bool))
 
-    def without_faces(self) -> MeshEdges:
-        """The same edges with no faces (no thin, steep faces tested among them)."""
-        return MeshEdges(self.boundary, self.folds, self.normals, np.zeros((0, 3, 3)))
+    def smooth(self) -> MeshEdges:
+        """The same edges of a smooth surface's tessellation: no faces (no thin, steep
+        face among them) and no creases."""
+        return MeshEdges(self.boundary, self.folds, self.normals, np.zeros((0, 3, 3)),
+                         np.zeros(len(self.folds), bool))
 
     @classmethod
     def concatenate(cls, parts: list[MeshEdges]) -> MeshEdges:
         if not parts:
             return cls.empty()
         return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                     ("boundary", "folds", "normals", "triangles")))
+                     ("boundary", "folds", "normals", "triangles", "creases")))
 
 
 def mesh_edges(vertices: np.ndarray, faces: np.ndarray) -> MeshEdges:
@@ -107,7 +119,7 @@ def mesh_edges(vertices: np.ndarray, faces: np.ndarray) -> MeshEdges:
     ends = np.stack([welded[lo], welded[hi]], axis=1)
     return MeshEdges(boundary=ends[other], folds=ends[two],
                      normals=np.stack([normal[face[two]], normal[face[two + 1]]], axis=1),
-                     triangles=tri)
+                     triangles=tri, creases=np.ones(len(two), bool))
 
 
 def primitive_mesh(kind: str, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -181,7 +193,8 @@ class Primitive:
             f = max(rig.K(view)[0, 0], rig.K(view)[1, 1])
             n = MAX_SEGMENTS if z - reach <= NEAR_Z else segments_for(f * radius / (z - reach))
         v, faces = primitive_mesh(self.kind, n)
-        return mesh_edges(v @ self.to_world[:3, :3].T + self.to_world[:3, 3], faces)
+        edges = mesh_edges(v @ self.to_world[:3, :3].T + self.to_world[:3, 3], faces)
+        return edges if self.kind == "cube" else edges.smooth()
 
 
 def _camera(rig: StereoRig, view: int, points: np.ndarray) -> np.ndarray:
@@ -192,15 +205,47 @@ def _camera(rig: StereoRig, view: int, points: np.ndarray) -> np.ndarray:
 def outline_segments(rig: StereoRig, view: int, edges: MeshEdges) -> np.ndarray:
     """(N, 2, 3) world endpoints of the outline segments of ``edges`` seen from camera
     ``view``: boundary edges, contour edges (the two faces' normals on opposite sides of
-    the ray to the edge, or one of them edge-on), and the edges of thin, steep faces."""
+    the ray to the edge, or one of them edge-on), sharp creases (:func:`sharp_creases`)
+    and the edges of thin, steep faces."""
     o = rig.camera_to_world(view)[:3, 3]
     mid = edges.folds.mean(axis=1) - o
     s = np.einsum("ij,ij->i", edges.normals[:, 0], mid) * np.einsum(
         "ij,ij->i", edges.normals[:, 1], mid)
-    parts = [edges.boundary, edges.folds[s <= 0]]
+    contour = s <= 0
+    sharp = ~contour & edges.creases
+    sharp[sharp] = sharp_creases(rig, view, edges.folds[sharp], edges.normals[sharp])
+    parts = [edges.boundary, edges.folds[contour | sharp]]
     if len(edges.triangles):
         parts.append(_thin_steep_edges(rig, view, edges.triangles))
     return np.concatenate(parts)
+
+
+def disparity_gradient(rig: StereoRig, view: int, points: np.ndarray, normals: np.ndarray
+                       ) -> np.ndarray:
+    """(N, 2) image gradient (dd/du, dd/dv, pixels per pixel) of the disparity seen on
+    the planes through world ``points`` (N, 3) with ``normals`` (N, 3) in camera
+    ``view``. On a plane n . X = c (camera frame) 1 / Z = n . (x_n, y_n, 1) / c with
+    x_n = (u - cx) / fx, so d = fx B / Z - doffs has dd/du = B n_x / c and
+    dd/dv = fx B n_y / (fy c): exact, and affine d over each face."""
+    c2w = rig.camera_to_world(view)
+    n = normals @ c2w[:3, :3]
+    c = np.einsum("ij,ij->i", n, _camera(rig, view, points))
+    k = rig.K(view)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.stack([rig.baseline * n[:, 0] / c,
+                         k[0, 0] * rig.baseline * n[:, 1] / (k[1, 1] * c)], axis=1)
+
+
+def sharp_creases(rig: StereoRig, view: int, folds: np.ndarray, normals: np.ndarray
+                  ) -> np.ndarray:
+    """(F,) bool: the disparity gradients of the two faces of each fold (both facing the
+    camera alike) differ by more than :data:`CREASE_PX` (L1, pixels per pixel), or one
+    face is seen edge-on (docs/decisions.md: milder creases are left to the
+    pixel-centre test)."""
+    mid = folds.mean(axis=1)
+    g0, g1 = (disparity_gradient(rig, view, mid, normals[:, k]) for k in (0, 1))
+    jump = np.abs(g0 - g1).sum(axis=1)
+    return ~(jump <= CREASE_PX)  # NaN or inf (an edge-on face) counts as sharp
 
 
 def _thin_steep_edges(rig: StereoRig, view: int, tri: np.ndarray) -> np.ndarray:
