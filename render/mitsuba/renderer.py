@@ -12,7 +12,7 @@ import numpy as np
 from render.imaging.denoise import denoise
 from render.mitsuba.env import mitsuba
 from render.mitsuba.geometry import solid_geometry_is_everything
-from render.mitsuba.scene import build_scene
+from render.mitsuba.scene import SceneBsdfs, build_scene
 from render.rig import StereoRig
 from render.sample_assets import SampleAssets
 from scenes.spec import SceneSpec
@@ -23,25 +23,29 @@ class MitsubaRenderer:
 
     Objects tagged ``view0`` / ``view1`` exist only in that camera's render (then each
     view has its own scene; otherwise one scene holds both cameras). Textures and meshes
-    come from ``assets`` (a fresh cache when None), bitmaps are shared between scenes.
+    come from ``assets`` (a fresh cache when None), bitmaps and BSDFs are shared between
+    scenes (:class:`render.mitsuba.scene.SceneBsdfs`; ``reference``: its mapping before
+    BSDFs were shared, for the tests that compare with it).
     """
 
-    def __init__(self, spec: SceneSpec, assets: SampleAssets | None = None):
+    def __init__(self, spec: SceneSpec, assets: SampleAssets | None = None,
+                 reference: bool = False):
         self.spec = spec
         self.rig = StereoRig.from_spec(spec.rig)
         assets = SampleAssets() if assets is None else assets
-        bitmaps: dict = {}
+        bsdfs = SceneBsdfs(assets, reference=reference)
         if any(not (o.in_view(0) and o.in_view(1)) for o in spec.objects):
             self._render = {v: (build_scene(spec, self.rig, assets,
                                             lambda o, v=v: o.in_view(v), sensors=(v,),
-                                            bitmaps=bitmaps), 0)
+                                            bsdfs=bsdfs), 0)
                             for v in (0, 1)}
         else:
             both = build_scene(spec, self.rig, assets, lambda o: True, sensors=(0, 1),
-                               bitmaps=bitmaps)
+                               bsdfs=bsdfs)
             self._render = {0: (both, 0), 1: (both, 1)}
         #: The image scene when it is exactly the ground truth's geometry, else None.
-        self.solid_scene = self._render[0][0] if solid_geometry_is_everything(spec) else None
+        self.solid_scene = (self._render[0][0] if solid_geometry_is_everything(spec)
+                            and not bsdfs.tessellated else None)
         self._aov_integrator = None  # built on first use (render_aovs)
 
     def render_view(self, view: int, spp: int | None = None) -> np.ndarray:

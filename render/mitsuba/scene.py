@@ -72,20 +72,46 @@ def sensor_dict(rig: StereoRig, view: int, spp: int) -> dict:
     }
 
 
+#: Roughness at or below which the principled model's GGX lobe is already its narrowest
+#: (Mitsuba clamps alpha = roughness^2 to 1e-4, so every such roughness gives the same
+#: BSDF): a blur of 1e-4 rad, far below a pixel, so a smooth ``dielectric`` has the same
+#: appearance (see :func:`bsdf_dict`).
+SMOOTH_ROUGHNESS = 0.01
+
+
+def is_smooth_glass(m: MaterialSpec) -> bool:
+    """Whether principled ``m`` is a smooth solid dielectric: fully transmissive, not
+    metallic, untextured, not thin, roughness at most :data:`SMOOTH_ROUGHNESS`."""
+    return (m.transmission == 1.0 and m.metallic == 0.0 and m.texture is None and not m.thin
+            and m.roughness <= SMOOTH_ROUGHNESS)
+
+
 def bsdf_dict(m: MaterialSpec, assets: SampleAssets, bitmaps: dict | None = None,
-              field: str = "material") -> dict:
-    """Mitsuba ``principled`` BSDF for the shared material model (``assets`` makes its
+              field: str = "material", reference: bool = False) -> dict:
+    """Mitsuba BSDF for the shared (principled) material model (``assets`` makes its
     texture image, ``field`` names ``m`` in errors).
 
     Opaque materials are two-sided (as in Blender), so a rectangle renders the same
     whichever way its normal points; transmissive ones stay one-sided for refraction.
     Thin transmissive materials (window panes) map to ``thindielectric``, which has no
     roughness or tint: light passes undeflected, reflected by Fresnel at ``ior``.
+    Smooth solid glass (:func:`is_smooth_glass`: rain streaks, glass objects) maps to
+    ``dielectric`` with the principled model's transmission tint ``sqrt(base_color)``
+    and Fresnel reflection at ``ior``: what ``principled`` gives at its narrowest lobe,
+    as a delta BSDF that the path tracer samples without shadow rays (``reference``:
+    ``principled`` as before, the mapping the tests compare with).
+    Everything else is ``principled``.
     ``bitmaps`` (:meth:`SampleAssets.texture_key` -> ``mi.Bitmap``) shares one bitmap
     between the objects and the scenes of a sample that have the same texture (whatever
-    their ``texture_repeat``, which is the lookup's ``to_uv`` scale).
+    their ``texture_repeat``, which is the lookup's ``to_uv`` scale: meshes take it into
+    their UVs instead, :func:`shape_value`, and pass ``m`` with ``texture_repeat`` 1).
     """
     mi = mitsuba()
+    if m.transmission > 0.0 and m.thin:
+        return {"type": "thindielectric", "int_ior": m.ior, "ext_ior": 1.0}
+    if is_smooth_glass(m) and not reference:
+        return {"type": "dielectric", "int_ior": m.ior, "ext_ior": 1.0,
+                "specular_transmittance": _spectrum(np.sqrt(m.base_color).tolist())}
     bitmaps = {} if bitmaps is None else bitmaps
     key = assets.texture_key(m)
     if key is not None and key not in bitmaps:
@@ -105,8 +131,6 @@ def bsdf_dict(m: MaterialSpec, assets: SampleAssets, bitmaps: dict | None = None
     # Mitsuba takes either eta or specular: transmissive materials are defined by their
     # IOR, opaque ones by the specular level (the two are tied by Fresnel at normal
     # incidence in the principled model).
-    if m.transmission > 0.0 and m.thin:
-        return {"type": "thindielectric", "int_ior": m.ior, "ext_ior": 1.0}
     if m.transmission > 0.0:
         out["eta"] = m.ior
         return out  # refraction needs both sides distinct
@@ -118,18 +142,92 @@ def bsdf_dict(m: MaterialSpec, assets: SampleAssets, bitmaps: dict | None = None
 GEOMETRY_BSDF = {"type": "diffuse"}
 
 
-def shape_value(obj: ObjectSpec, assets: SampleAssets, field: str,
-                bitmaps: dict | None = None, geometry_only: bool = False):
-    """Mitsuba shape (dict or built mesh) for one object, BSDF attached (``bitmaps``: see
-    :func:`bsdf_dict`; ``geometry_only``: :data:`GEOMETRY_BSDF`, no texture made)."""
+class SceneBsdfs:
+    """The loaded BSDFs of one sample's Mitsuba scenes: one per distinct material.
+
+    Objects with equal materials share one BSDF instance, and textured meshes share the
+    BSDF of their texture whatever their ``texture_repeat`` (it is in their UVs). The
+    path tracer's BSDF calls dispatch over distinct BSDF code, and a bitmap's ``to_uv``
+    is a constant of its code: one BSDF per repeat made every repeated texture its own
+    function in the kernel (about 4x the kernel's size and compile time on a street
+    scene; docs/performance.md). ``reference``: the mapping before that (one BSDF per
+    object, ``to_uv`` per material, ``principled`` for smooth glass), kept for the
+    tests that compare images and ground truth with it.
+    """
+
+    def __init__(self, assets: SampleAssets, bitmaps: dict | None = None,
+                 reference: bool = False):
+        self.assets = assets
+        self.bitmaps = {} if bitmaps is None else bitmaps
+        self.reference = reference
+        #: Set when a primitive was built as a mesh (:func:`shape_value`).
+        self.tessellated = False
+        self._loaded: dict[str, object] = {}
+
+    def mesh_uv_scale(self, m: MaterialSpec) -> tuple[float, float] | None:
+        """The (u, v) scale a textured mesh of material ``m`` puts into its UVs (None:
+        none, the BSDF's ``to_uv`` does it)."""
+        if self.reference or m.texture is None or m.repeat_uv == (1.0, 1.0):
+            return None
+        return m.repeat_uv
+
+    def get(self, m: MaterialSpec | None, field: str = "material", mesh: bool = False):
+        """The ``mi.BSDF`` of material ``m`` (None: :data:`GEOMETRY_BSDF`) on a mesh
+        (``mesh``, see :meth:`mesh_uv_scale`) or a primitive."""
+        mi = mitsuba()
+        if m is None:
+            return mi.load_dict(GEOMETRY_BSDF) if self.reference else self._shared(
+                "geometry", lambda: GEOMETRY_BSDF)
+        if mesh and self.mesh_uv_scale(m) is not None:
+            m = m.model_copy(update={"texture_repeat": 1.0})
+        make = lambda: bsdf_dict(m, self.assets, self.bitmaps, field,  # noqa: E731
+                                 self.reference)
+        return mi.load_dict(make()) if self.reference else self._shared(m.model_dump_json(),
+                                                                         make)
+
+    def _shared(self, key: str, make: Callable[[], dict]):
+        if key not in self._loaded:
+            self._loaded[key] = mitsuba().load_dict(make())
+        return self._loaded[key]
+
+
+#: Primitives that are flat-faced meshes of exactly their own surface
+#: (:func:`render.cycles.primitives.primitive_mesh`): a textured one with a repeat is
+#: built as that mesh in image scenes, so that its repeat can go into its UVs.
+_FLAT_PRIMITIVES = ("rectangle", "cube")
+
+
+def _triangles(obj: ObjectSpec, field: str, bsdfs: SceneBsdfs, geometry_only: bool):
+    """(triangles in object space, whether they stand in for a primitive) of ``obj``, or
+    None for a Mitsuba primitive."""
+    if obj.shape.type == "mesh":
+        return bsdfs.assets.mesh(obj, field), False
+    if (geometry_only or obj.shape.type not in _FLAT_PRIMITIVES
+            or bsdfs.mesh_uv_scale(obj.material) is None):
+        return None
+    from render.cycles.primitives import primitive_mesh  # numpy only, no bpy
+
+    return primitive_mesh(obj.shape.type), True
+
+
+def shape_value(obj: ObjectSpec, field: str, bsdfs: SceneBsdfs, geometry_only: bool = False):
+    """Mitsuba shape (dict or built mesh) for one object, its BSDF from ``bsdfs``
+    (``geometry_only``: :data:`GEOMETRY_BSDF`, no texture made, no UVs).
+
+    A textured rectangle or cube with a ``texture_repeat`` becomes the triangle mesh of
+    the same surface and UVs (not in ``geometry_only`` scenes, nor with ``reference``),
+    and ``bsdfs.tessellated`` is set: such a scene is no longer the exact geometry that
+    the ground truth casts against."""
     mi = mitsuba()
-    bsdf = (GEOMETRY_BSDF if geometry_only else
-            bsdf_dict(obj.material, assets, bitmaps, f"{field}.material"))
-    if obj.shape.type != "mesh":
-        return {"type": obj.shape.type, "to_world": _transform(obj.to_world), "bsdf": bsdf}
-    tri = assets.mesh(obj, field)
+    material = None if geometry_only else obj.material
+    made = _triangles(obj, field, bsdfs, geometry_only)
+    if made is None:
+        return {"type": obj.shape.type, "to_world": _transform(obj.to_world),
+                "bsdf": bsdfs.get(material, f"{field}.material")}
+    tri, stand_in = made
+    bsdfs.tessellated |= stand_in
     props = mi.Properties()
-    props["bsdf"] = mi.load_dict(bsdf)
+    props["bsdf"] = bsdfs.get(material, f"{field}.material", mesh=True)
     has_uv = tri.uv is not None and not geometry_only
     mesh = mi.Mesh(obj.name, len(tri.vertices), len(tri.faces), props=props,
                    has_vertex_normals=False, has_vertex_texcoords=has_uv)
@@ -138,7 +236,11 @@ def shape_value(obj: ObjectSpec, assets: SampleAssets, field: str,
         tri.transformed(np.asarray(obj.to_world)).astype(np.float32).ravel())
     params["faces"] = mi.UInt32(tri.faces.astype(np.uint32).ravel())
     if has_uv:
-        params["vertex_texcoords"] = mi.Float(tri.uv.astype(np.float32).ravel())
+        uv = tri.uv.astype(np.float32)
+        scale = bsdfs.mesh_uv_scale(obj.material)
+        if scale is not None:  # the repeat in the UVs (the BSDF has no to_uv)
+            uv = uv * np.asarray(scale, dtype=np.float32)
+        params["vertex_texcoords"] = mi.Float(uv.ravel())
     params.update()
     return mesh
 
@@ -226,7 +328,7 @@ def fog_medium(spec: SceneSpec):
 def build_scene(spec: SceneSpec, rig: StereoRig, assets: SampleAssets,
                 include: Callable[[ObjectSpec], bool], sensors: tuple[int, ...] = (),
                 lights: bool = True, bitmaps: dict | None = None,
-                geometry_only: bool = False):
+                geometry_only: bool = False, bsdfs: SceneBsdfs | None = None):
     """Load a Mitsuba scene with the objects for which ``include(obj)`` is true.
 
     Args:
@@ -236,6 +338,8 @@ def build_scene(spec: SceneSpec, rig: StereoRig, assets: SampleAssets,
             with fog, the fog ball; empty for a ground-truth-only scene.
         lights: add emitters (area lights are surfaces: the ground truth needs them).
         bitmaps: texture bitmaps shared with the sample's other scenes (:func:`bsdf_dict`).
+        bsdfs: the BSDFs shared with the sample's other scenes (a new
+            :class:`SceneBsdfs` of ``assets`` and ``bitmaps`` when None).
         geometry_only: what ray casting needs and nothing else: every surface with
             :data:`GEOMETRY_BSDF` (no textures, no UVs) and, of the lights, only the area
             lights' rectangles (still emitting: they are surfaces of the ground truth).
@@ -254,10 +358,10 @@ def build_scene(spec: SceneSpec, rig: StereoRig, assets: SampleAssets,
             scene["fog"] = {"type": "sphere", "center": rig.to_world[:3, 3].tolist(),
                             "radius": spec.fog.radius, "bsdf": {"type": "null"},
                             "interior": medium}
-    bitmaps = {} if bitmaps is None else bitmaps  # objects with one texture share its bitmap
+    bsdfs = SceneBsdfs(assets, bitmaps) if bsdfs is None else bsdfs
     for i, obj in enumerate(spec.objects):
         if include(obj):
-            scene[f"o{i}"] = shape_value(obj, assets, f"objects[{i}]", bitmaps, geometry_only)
+            scene[f"o{i}"] = shape_value(obj, f"objects[{i}]", bsdfs, geometry_only)
     if lights:
         entries = light_entries(spec)
         scene.update({k: v for k, v in entries.items()
