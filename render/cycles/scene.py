@@ -407,11 +407,15 @@ def build_scene(bpy, spec: SceneSpec, rig: StereoRig, assets: SampleAssets) -> B
                         f"(fx={rig.fx}, fy={rig.fy})")
     scene = bpy.context.scene
     objects = []
+    # objects with equal materials share one, as in Mitsuba (the repeat is in the UVs)
+    shared: dict[str, object] = {}
     for i, obj in enumerate(spec.objects):
         vertices, faces, uv, normals = _object_geometry(obj, assets, f"objects[{i}]")
         b = _mesh_object(bpy, scene, f"o{i}", vertices, faces, uv, normals)
-        b.data.materials.append(material(bpy, obj.material, f"o{i}", assets,
-                                         f"objects[{i}].material"))
+        key = obj.material.model_copy(update={"texture_repeat": 1.0}).model_dump_json()
+        if key not in shared:
+            shared[key] = material(bpy, obj.material, f"o{i}", assets, f"objects[{i}].material")
+        b.data.materials.append(shared[key])
         objects.append((b, obj))
     _world(bpy, scene, spec)
     _lights(bpy, scene, spec)
