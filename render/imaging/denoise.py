@@ -14,6 +14,8 @@ through here. Measurements and the recommended settings: docs/realism.md, "Denoi
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 #: OIDN quality: ``high`` (``balanced`` is the same network on the CPU) or ``fast``
@@ -27,6 +29,28 @@ def _image(x: np.ndarray, name: str, shape: tuple[int, ...] | None = None) -> np
         want = "(H, W, 3)" if shape is None else str(shape)
         raise ValueError(f"denoise: {name} must have shape {want}, got {x.shape}")
     return np.ascontiguousarray(np.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0))
+
+
+def _pyoidn():
+    """The ``pyoidn`` module, imported without torch when torch is not loaded yet.
+
+    pyoidn imports torch at its own import if it can (about 3 s of a render worker's
+    start, for its optional torch-tensor inputs, which we never pass: we hand it numpy
+    arrays). While it is imported, ``sys.modules["torch"] = None`` makes that import
+    fail, so pyoidn takes its numpy-only path; the entry is removed afterwards, and a
+    process that has torch already (training) imports pyoidn as it is.
+    """
+    if "pyoidn" in sys.modules or "torch" in sys.modules:
+        import pyoidn
+
+        return pyoidn
+    sys.modules["torch"] = None  # type: ignore[assignment]
+    try:
+        import pyoidn
+    finally:
+        if sys.modules.get("torch", 0) is None:
+            del sys.modules["torch"]
+    return pyoidn
 
 
 def denoise(radiance: np.ndarray, albedo: np.ndarray, normal: np.ndarray) -> np.ndarray:
@@ -43,8 +67,7 @@ def denoise(radiance: np.ndarray, albedo: np.ndarray, normal: np.ndarray) -> np.
     Returns:
         (H, W, 3) float32 denoised linear radiance, non-negative.
     """
-    import pyoidn  # optional at import time: only scenes with render.denoise: oidn need it
-
+    pyoidn = _pyoidn()  # optional at import time: only scenes with render.denoise: oidn need it
     color = np.maximum(_image(radiance, "radiance"), 0.0)
     albedo = np.clip(_image(albedo, "albedo", color.shape), 0.0, 1.0)
     normal = np.clip(_image(normal, "normal", color.shape), -1.0, 1.0)
