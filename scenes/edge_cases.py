@@ -66,29 +66,31 @@ def gap_boards() -> dict:
 
 
 def folded_step() -> dict:
-    """One mesh folded into a ledge: a floor 1 m below the camera ends at depth 3.98 m,
-    a steep riser drops 1.1 px of disparity within 0.75 px of image height (centred on
-    a row of pixel centres), a lower floor goes on; turned 3 deg. Continuous, one
-    instance, the centre differences each about half the drop."""
-    z0 = F / (25.5 - 0.375)  # top edge at v - cy = 25.125
+    """One mesh folded into a ledge: a floor 1 m below the camera ends at depth 3.87 m,
+    a steep ramp down and away drops 1.1 px of disparity within 0.7 px of image height
+    (centred on a row of pixel centres, so inside its sub-rays' 0.75 px), a lower floor
+    goes on. Continuous and seen throughout, one instance, the centre differences each
+    about half the drop."""
+    z0 = F / (25.5 + 0.35)  # the floor's far edge at v - cy = 25.85
     d1 = 10.0 / z0 - 1.1
     z1 = 10.0 / d1
-    y1 = (25.5 + 0.375) * z1 / F
+    y1 = (25.5 - 0.35) * z1 / F  # the lower floor's near edge at v - cy = 25.15
     v = np.array([[-3, 1, 1.5], [3, 1, 1.5], [3, 1, z0], [-3, 1, z0],
                   [3, y1, z1], [-3, y1, z1], [3, y1, 40.0], [-3, y1, 40.0]])
     faces = np.array([[0, 1, 2], [0, 2, 3], [3, 2, 4], [3, 4, 5], [5, 4, 6], [5, 6, 7]])
     return _scene([{"name": "ledge", "shape": {"type": "mesh", "vertices": v.tolist(),
                                               "faces": faces.tolist()},
-                    "to_world": _affine(rotation=_rot("z", 3.0))}])
+                    "to_world": _affine()}])
 
 
 def thin_area_light() -> dict:
-    """An area light 0.5 px wide between two columns of centres (u in [80.75, 81.25]),
-    3 m in front of the camera, before a wall at 8 m."""
+    """An area light 0.5 px wide and 2 m long, 3 m in front of the camera, before a wall
+    at 8 m, turned 8 deg from the vertical (its projected bounds 10 px wide), centred
+    between two columns of centres: most of it lies between them."""
     z = 3.0
     c = _world(81.0, 60.0, z)
     return _scene([_wall()], [{"type": "area", "radiance": 2.0, "to_world": _affine(
-        (0.25 * z / F, 1.0, 1.0), c, _rot("y", 180.0))}])
+        (0.25 * z / F, 1.0, 1.0), c, _rot("z", 8.0) @ _rot("y", 180.0))}])
 
 
 def _wire(name: str, centre, radius_px: float, z: float, rotation) -> dict:
@@ -101,9 +103,10 @@ def _wire(name: str, centre, radius_px: float, z: float, rotation) -> dict:
 
 
 def sky_wire() -> dict:
-    """An untagged straight wire 0.5 px thick, diagonal across the sky at 4 m."""
-    rot = _rot("z", 35.0) @ _rot("y", 90.0)
-    return _scene([_wire("wire", _world(80.3, 60.2, 4.0), 0.25, 4.0, rot)])
+    """An untagged straight wire 0.4 px thick across the sky at 4 m, 3 deg from the
+    horizontal (it passes most pixel centres by)."""
+    rot = _rot("z", 3.0) @ _rot("y", 90.0)
+    return _scene([_wire("wire", _world(80.0, 60.0, 4.0), 0.2, 4.0, rot)])
 
 
 def wire_before_oblique_wall() -> dict:

@@ -24,8 +24,8 @@ from scenes.spec import SceneSpec
 REPO = Path(__file__).resolve().parents[1]
 #: Reference EDGE pixels that the pixel-centre rules alone miss, at least (both views):
 #: the scenes that need the outlines are adversarial to the centre rules.
-NEEDS_OUTLINES = {"thin_area_light": 100, "wire_before_oblique_wall": 40, "fence": 500,
-                  "slit_sheet": 100, "specks": 4}
+NEEDS_OUTLINES = {"folded_step": 100, "thin_area_light": 40, "sky_wire": 150,
+                  "wire_before_oblique_wall": 40, "fence": 500, "slit_sheet": 100, "specks": 4}
 
 
 @pytest.mark.parametrize("name", list(EDGE_CASES))
