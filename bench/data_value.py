@@ -62,7 +62,7 @@ import torch
 import yaml
 from pydantic import ValidationError
 
-from bench.arguments import parse_size
+from bench.arguments import fit_crop, parse_size
 from render.api import generate
 from render.corpus.dataset import Dataset
 from render.paths import check_output_file
@@ -346,7 +346,8 @@ def print_table(args, corpora: dict, runs: dict, agg: dict) -> None:
                   f"{cells[0]} | {cells[1]} | {fmt(v['difference'], m)} | {v['verdict']} |")
     p = args.plan
     print()
-    print(f"Recipe `{args.model}` ({p.model['backbone']}), {p.steps} steps, {args.n} samples "
+    print(f"Recipe `{args.model}` ({p.model['backbone']}), {p.steps} steps of crops "
+          f"{p.crop[0]}x{p.crop[1]} (HxW), {args.n} samples "
           f"of {p.size[0]}x{p.size[1]} at {args.spp} spp per corpus (generation seed "
           f"{args.seed}), training seeds {','.join(map(str, args.seed_list))}; held-out: "
           f"{args.held_out} flying pairs (seed {args.seed + HELD_OUT_SEED}).")
@@ -386,7 +387,8 @@ def main() -> int:
         if args.steps is not None:
             plan = dataclasses.replace(plan, steps=args.steps)
         if args.size is not None:
-            plan = dataclasses.replace(plan, size=parse_size(args.size, "96x64"))
+            size = parse_size(args.size, "96x64")
+            plan = dataclasses.replace(plan, size=size, crop=fit_crop(plan.crop, size))
         args.plan = plan
         args.n = sum(plan.train_counts.values()) if args.n is None else args.n
         args.spp = plan.spp if args.spp is None else args.spp

@@ -16,6 +16,8 @@ import numpy as np
 import pytest
 from conftest import REPO
 
+from bench.arguments import fit_crop
+
 BENCH = REPO / "bench" / "data_value.py"
 CONFIGS = REPO / "configs" / "families"
 TINY = ["--model", "quick", "-n", 2, "--size", "64x48", "--steps", 2, "--spp", 1,
@@ -128,3 +130,10 @@ def test_bad_input_is_one_error_line_and_exit_code_2(args, needle):
     assert res.returncode == 2
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0], res.stderr
+
+
+def test_samples_smaller_than_the_recipes_crop_are_cropped_not_upscaled():
+    assert fit_crop((96, 160), (160, 120)) == (96, 160)  # the demo's size: kept
+    assert fit_crop((96, 160), (96, 64)) == (64, 96)
+    assert fit_crop((96, 160), (100, 70)) == (64, 96)  # down to multiples of 32
+    assert fit_crop((96, 160), (40, 40)) == (32, 32)
