@@ -68,6 +68,7 @@ def _fuzzed(family: str, rng: np.random.Generator) -> dict:
     return data
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("family", ["flying", "street", "indoor"])
 def test_every_config_that_validates_samples_at_the_ends_of_its_ranges(family):
     """200 seeded configs whose ranges end at the scene format's bounds or far inside
