@@ -1,4 +1,5 @@
-"""``mocha-synth doctor``: what this machine offers (libLLVM, Mitsuba variants, bpy, torch)."""
+"""``mocha-synth doctor``: what this machine offers (libLLVM, Mitsuba variants, bpy and its
+HDR environments, torch)."""
 
 from __future__ import annotations
 
@@ -31,6 +32,17 @@ def _bpy_line() -> str:
     return f"bpy {_version('bpy')}: Blender {res.stdout.strip().splitlines()[-1]} (Cycles)"
 
 
+def _environments_line() -> str:
+    """The built-in HDR environments (``envmap`` lights' ``builtin`` names) found in bpy."""
+    from scenes.environments import builtin_environments
+
+    found = builtin_environments()
+    if not found:
+        return "environments: none found (bpy is not installed or ships no studiolights)"
+    folder = next(iter(found.values())).parent
+    return f"environments: {len(found)} built-in ({', '.join(found)}) in {folder}"
+
+
 def doctor_report() -> list[str]:
     """Lines describing the rendering and training environment."""
     lines = [f"python {sys.version.split()[0]} at {sys.executable}"]
@@ -48,6 +60,7 @@ def doctor_report() -> list[str]:
                  f"variants: {', '.join(mi.variants())}")
     lines.append(f"mitsuba variant in use: {choice.variant} ({choice.reason})")
     lines.append(_bpy_line())
+    lines.append(_environments_line())
     try:
         import torch
 

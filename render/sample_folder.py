@@ -31,7 +31,7 @@ from render.truth.layers import write_second_layer
 from render.truth.views import ViewTruth
 from scenes.errors import SpecError
 from scenes.photos import copy_name, file_sha256
-from scenes.spec import ImageTexture, ObjectSpec, SceneSpec, ShapeSpec, resolve_path
+from scenes.spec import EnvmapLight, ImageTexture, ObjectSpec, SceneSpec, ShapeSpec, resolve_path
 
 #: The files every sample folder has. Samples rendered since layered ground truth also
 #: have :data:`render.truth.layers.LAYER_FILES` (readers accept samples without them); fog adds
@@ -109,12 +109,30 @@ def texture_copied(obj: ObjectSpec, folder: Path, base_dir: Path | None, field: 
     return obj.model_copy(update={"material": obj.material.model_copy(update={"texture": tex})})
 
 
+def envmap_copied(light: EnvmapLight, folder: Path, base_dir: Path | None, field: str
+                  ) -> EnvmapLight:
+    """``light`` with its environment map (built-in or a file, checked by
+    :func:`scenes.environments.environment_path`) copied byte for byte to
+    ``folder/textures/<sha256[:16]>.exr`` and referenced by that relative ``path`` and the
+    file's full ``sha256``, as :func:`texture_copied` does for photographs."""
+    from scenes.environments import environment_path
+
+    src = environment_path(light, base_dir, field)
+    digest = file_sha256(src)
+    rel = copy_name(src, digest)
+    if not (folder / rel).exists():
+        (folder / "textures").mkdir(exist_ok=True)
+        copy_file(src, folder / rel)
+    return light.model_copy(update={"builtin": None, "path": rel, "sha256": digest})
+
+
 def externalised(spec: SceneSpec, folder: Path, base_dir: Path | None = None) -> SceneSpec:
     """``spec`` with every mesh in ``folder/meshes/NNN.<ext>`` (NNN the object index):
     inline meshes written as float64 PLY (exact), mesh files (resolved from ``base_dir``) copied
-    byte for byte; and every image texture copied to ``folder/textures/``
-    (:func:`texture_copied`). All are referenced by paths relative to ``folder``, so
-    scene.json stays small and the folder re-renders on its own."""
+    byte for byte; and every image texture and environment map copied to
+    ``folder/textures/`` (:func:`texture_copied`, :func:`envmap_copied`). All are
+    referenced by paths relative to ``folder``, so scene.json stays small and the folder
+    re-renders on its own."""
     objects = []
     for i, obj in enumerate(spec.objects):
         obj = texture_copied(obj, folder, base_dir, f"objects[{i}]")
@@ -130,7 +148,9 @@ def externalised(spec: SceneSpec, folder: Path, base_dir: Path | None = None) ->
                 copy_file(src, folder / rel)
             obj = obj.model_copy(update={"shape": ShapeSpec(type="mesh", path=rel)})
         objects.append(obj)
-    return spec.model_copy(update={"objects": objects})
+    lights = [envmap_copied(lt, folder, base_dir, f"lights[{j}]")
+              if isinstance(lt, EnvmapLight) else lt for j, lt in enumerate(spec.lights)]
+    return spec.model_copy(update={"objects": objects, "lights": lights})
 
 
 def atomic_folder(target: Path, fill: Callable[[Path], None], overwrite: bool = False) -> None:

@@ -65,6 +65,24 @@ def _decode(raw: bytes) -> np.ndarray:
         return np.asarray(im.convert("RGB"), dtype=np.float64) / 255.0
 
 
+def checked_bytes(path: Path, field: str, sha256: str | None = None, key: str = "path",
+                  what: str = "texture image") -> bytes:
+    """The bytes of the asset file ``path`` (a ``what``, given by ``field``.``key``).
+
+    Raises :class:`SpecError` naming the field and the file when it is missing,
+    unreadable, or (with ``sha256``) not the file that hash names (``field.sha256``)."""
+    if not path.is_file():
+        raise SpecError(f"{field}.{key}: {what} not found: {path}")
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise SpecError(f"{field}.{key}: cannot read {path}: {exc.strerror or exc}") from None
+    if sha256 is not None and hashlib.sha256(raw).hexdigest() != sha256:
+        raise SpecError(f"{field}.sha256: {path} is not the file that was recorded (its "
+                        f"sha256 differs)")
+    return raw
+
+
 def read_photo(path: Path, field: str, sha256: str | None = None) -> np.ndarray:
     """(H, W, 3) float64 linear RGB in [0, 1] of a PNG or JPEG file.
 
@@ -72,15 +90,7 @@ def read_photo(path: Path, field: str, sha256: str | None = None) -> np.ndarray:
     unreadable, not a PNG / JPEG, corrupt, or (with ``sha256``) not the file that hash
     names.
     """
-    if not path.is_file():
-        raise SpecError(f"{field}.path: texture image not found: {path}")
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise SpecError(f"{field}.path: cannot read {path}: {exc.strerror or exc}") from None
-    if sha256 is not None and hashlib.sha256(raw).hexdigest() != sha256:
-        raise SpecError(f"{field}.sha256: {path} is not the file that was recorded (its "
-                        f"sha256 differs)")
+    raw = checked_bytes(path, field, sha256)
     try:
         return srgb_to_linear(_decode(raw))
     except UnidentifiedImageError:  # its message names a BytesIO object, not the file

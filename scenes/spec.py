@@ -778,8 +778,36 @@ class AreaLight(Strict):
         return _check_affine(m)
 
 
-Light = Annotated[ConstantLight | SunSkyLight | PointLight | SpotLight | AreaLight,
-                  Field(discriminator="type")]
+class EnvmapLight(Strict):
+    """HDR environment map: an equirectangular OpenEXR file of linear RGB radiance
+    (W/m^2/sr) times ``intensity``, all around the scene at infinity. Exactly one of
+    ``builtin`` (a name of :data:`scenes.environments.BUILTIN_ENVIRONMENTS`, resolved in
+    the installed bpy) and ``path`` (relative to the scene file's folder). The map's top
+    row is towards ``world_up``; ``rotation`` (degrees) turns it about ``world_up``
+    (right-handed). ``sha256``, when given, must be the file's hash. Light only: the
+    ground truth never sees it (sky pixels stay SKY)."""
+
+    type: Literal["envmap"]
+    builtin: str | None = Field(default=None, min_length=1)
+    path: str | None = Field(default=None, min_length=1)
+    rotation: float = Field(default=0.0, ge=-360.0, le=360.0)
+    intensity: float = Field(default=1.0, ge=0.0, le=1e6)
+    sha256: Annotated[str, Field(pattern="^[0-9a-f]{64}$")] | None = None
+
+    @model_validator(mode="after")
+    def _one_source(self, info: ValidationInfo) -> EnvmapLight:
+        if (self.builtin is None) == (self.path is None):
+            raise ValueError("give exactly one of 'builtin' (a built-in environment name) "
+                             "and 'path' (an .exr file)")
+        base = (info.context or {}).get("base_dir")
+        if self.path is not None and base is not None \
+                and not resolve_path(self.path, base).is_file():
+            raise ValueError(f"environment map not found: {self.path}")
+        return self
+
+
+Light = Annotated[ConstantLight | SunSkyLight | PointLight | SpotLight | AreaLight
+                  | EnvmapLight, Field(discriminator="type")]
 
 
 class FogSpec(Strict):
@@ -878,6 +906,14 @@ class SceneSpec(Strict):
             seen.add(obj.name)
         return self
 
+    @model_validator(mode="after")
+    def _one_environment(self) -> SceneSpec:
+        envs = [lt.type for lt in self.lights if lt.type in ("constant", "sunsky", "envmap")]
+        if "envmap" in envs and len(envs) > 1:
+            raise ValueError(f"an envmap light is the scene's one environment emitter "
+                             f"(got {', '.join(envs)}; Mitsuba takes one)")
+        return self
+
     def with_spp(self, spp: int | None) -> SceneSpec:
         """A copy rendering with ``spp`` samples per pixel (unchanged for None)."""
         if spp is None:
@@ -965,7 +1001,8 @@ def _field_path(error: Any) -> str:
         if isinstance(part, int):
             loc += f"[{part}]"
         elif part in ("rectangle", "cube", "sphere", "cylinder", "disk", "mesh",
-                      "constant", "sunsky", "point", "spot", "area", *TEXTURE_TYPES):
+                      "constant", "sunsky", "point", "spot", "area", "envmap",
+                      *TEXTURE_TYPES):
             continue  # discriminator tag, not a field
         elif part in ("int", "float", "str", "bool", "list", "tuple") or "[" in part or "-" in part:
             continue  # union member, e.g. 'constrained-float' or 'list[constrained-float]'

@@ -30,6 +30,8 @@ Materials (the Principled BSDF of Blender 5):
 
 Lights:
     constant     world background of that radiance
+    envmap       Mitsuba's own ``envmap`` evaluated at the texel centres of a 1024 x 512
+                 equirectangular world image (same file, rotation and intensity)
     sunsky       Mitsuba's own sun-sky evaluated: the sky (sun removed) as a 512 x 256
                  equirectangular world image, the sun as a Blender sun light with
                  Mitsuba's angular diameter and the irradiance (W/m^2) of Mitsuba's sun
@@ -64,6 +66,7 @@ from scenes.placement import facing_camera
 from scenes.spec import (
     AreaLight,
     ConstantLight,
+    EnvmapLight,
     MaterialSpec,
     ObjectSpec,
     PointLight,
@@ -78,6 +81,9 @@ CV_TO_BLENDER = np.diag([1.0, -1.0, -1.0, 1.0])
 CLIP_START, CLIP_END = 1e-3, 1e6
 #: Equirectangular size (width, height) of the baked sky.
 SKY_SIZE = (512, 256)
+#: Equirectangular size (width, height) of the baked world when it holds an environment
+#: map (the built-in maps are 1024 x 512).
+ENVMAP_SIZE = (1024, 512)
 #: Half-width (degrees) of the window sampled around the sun (its radius is ~0.27).
 SUN_WINDOW_DEG = 0.5
 #: Sensor width in mm given to Blender (any value works: only lens / width matters).
@@ -312,8 +318,10 @@ def sunsky_parts(spec: SceneSpec, index: int) -> tuple[np.ndarray, np.ndarray, n
     return sky.reshape(h, w, 3), sun, irradiance, aperture
 
 
-def _world(bpy, scene, spec: SceneSpec):
-    """World background: constant radiance plus baked skies; sun lights for the suns."""
+def _world(bpy, scene, spec: SceneSpec, base_dir=None):
+    """World background: constant radiance plus baked skies and environment maps (Mitsuba's
+    own ``envmap`` evaluated at the texel centres, so both backends map it alike; relative
+    paths from ``base_dir``); sun lights for the suns."""
     world = bpy.data.worlds.new("world")
     scene.world = world
     nodes, links = world.node_tree.nodes, world.node_tree.links
@@ -324,11 +332,19 @@ def _world(bpy, scene, spec: SceneSpec):
     constant = sum((_rgb(lt.radiance) for lt in spec.lights if isinstance(lt, ConstantLight)),
                    np.zeros(3))
     skies = [j for j, lt in enumerate(spec.lights) if isinstance(lt, SunSkyLight)]
-    if not skies:
+    envs = [j for j, lt in enumerate(spec.lights) if isinstance(lt, EnvmapLight)]
+    if not skies and not envs:
         background.inputs["Color"].default_value = (*constant, 1.0)
         return
-    w, h = SKY_SIZE
+    w, h = ENVMAP_SIZE if envs else SKY_SIZE
     image = np.zeros((h, w, 3)) + constant
+    if envs:
+        from render.mitsuba.scene import light_entries
+
+        entries = light_entries(spec, base_dir)
+        for j in envs:
+            image += _emitter_radiance(entries[f"l{j}"],
+                                       _equirect_directions(w, h)).reshape(h, w, 3)
     for j in skies:
         sky, sun, irradiance, aperture = sunsky_parts(spec, j)
         image += sky
@@ -417,7 +433,7 @@ def build_scene(bpy, spec: SceneSpec, rig: StereoRig, assets: SampleAssets) -> B
             shared[key] = material(bpy, obj.material, f"o{i}", assets, f"objects[{i}].material")
         b.data.materials.append(shared[key])
         objects.append((b, obj))
-    _world(bpy, scene, spec)
+    _world(bpy, scene, spec, assets.base_dir)
     _lights(bpy, scene, spec)
     fog = None
     if spec.fog is not None and spec.fog.mode == "volumetric":

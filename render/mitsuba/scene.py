@@ -27,6 +27,7 @@ from scenes.placement import facing_camera
 from scenes.spec import (
     AreaLight,
     ConstantLight,
+    EnvmapLight,
     MaterialSpec,
     ObjectSpec,
     PointLight,
@@ -39,6 +40,8 @@ from scenes.spec import (
 CV_TO_MITSUBA = np.diag([-1.0, -1.0, 1.0, 1.0])
 #: Mitsuba's sun/sky model has +z as the zenith in its local frame (zero radiance below).
 _SKY_LOCAL_UP = np.array([0.0, 0.0, 1.0])
+#: Mitsuba's ``envmap`` has +y as the direction of the image's top row in its local frame.
+_ENVMAP_LOCAL_UP = np.array([0.0, 1.0, 0.0])
 
 
 def _transform(m: np.ndarray | list):
@@ -268,11 +271,31 @@ def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return m
 
 
-def light_entries(spec: SceneSpec) -> dict[str, dict]:
-    """Mitsuba emitters (and emitting rectangles for area lights) keyed for the scene."""
+def envmap_to_world(light: EnvmapLight, world_up: list[float]) -> np.ndarray:
+    """(4, 4) local-to-world rotation of Mitsuba's ``envmap`` for ``light``: the map's up
+    (local +y) onto ``world_up``, then ``light.rotation`` degrees about ``world_up``."""
+    up = np.asarray(world_up, float)
+    up /= np.linalg.norm(up)
+    a = np.radians(light.rotation)
+    k = np.array([[0, -up[2], up[1]], [up[2], 0, -up[0]], [-up[1], up[0], 0]])
+    turn = np.eye(4)
+    turn[:3, :3] = np.eye(3) + np.sin(a) * k + (1.0 - np.cos(a)) * (k @ k)  # Rodrigues
+    return turn @ _rotation_between(_ENVMAP_LOCAL_UP, up)
+
+
+def light_entries(spec: SceneSpec, base_dir=None) -> dict[str, dict]:
+    """Mitsuba emitters (and emitting rectangles for area lights) keyed for the scene;
+    ``base_dir`` resolves relative environment map paths."""
+    from scenes.environments import environment_path
+
     out: dict[str, dict] = {}
     for j, light in enumerate(spec.lights):
-        if isinstance(light, ConstantLight):
+        if isinstance(light, EnvmapLight):
+            out[f"l{j}"] = {"type": "envmap",
+                            "filename": str(environment_path(light, base_dir, f"lights[{j}]")),
+                            "scale": light.intensity,
+                            "to_world": _transform(envmap_to_world(light, spec.world_up))}
+        elif isinstance(light, ConstantLight):
             out[f"l{j}"] = {"type": "constant", "radiance": _spectrum(light.radiance)}
         elif isinstance(light, SunSkyLight):
             up = np.asarray(spec.world_up, float)
@@ -363,7 +386,7 @@ def build_scene(spec: SceneSpec, rig: StereoRig, assets: SampleAssets,
         if include(obj):
             scene[f"o{i}"] = shape_value(obj, f"objects[{i}]", bsdfs, geometry_only)
     if lights:
-        entries = light_entries(spec)
+        entries = light_entries(spec, assets.base_dir)
         scene.update({k: v for k, v in entries.items()
                       if not geometry_only or k.startswith("a")})
     try:
