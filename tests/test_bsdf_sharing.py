@@ -187,3 +187,24 @@ def test_ground_truth_bit_identical_on_family_samples(family, index, lends):
     assert fast.pop("lends its scene") == lends
     reference.pop("lends its scene")
     assert fast == reference
+
+
+@pytest.mark.bpy
+def test_cycles_shares_materials_and_matches_the_fast_mitsuba_scene():
+    """Cycles gets one material per distinct material (the repeat aside) and renders the
+    scene of the image test as bright as Mitsuba's fast scene (within 10 %, the
+    tolerance of tests/test_cycles.py), channel by channel."""
+    pytest.importorskip("bpy")
+    from render.cycles.renderer import CyclesRenderer
+
+    spec = _scene(16, 3)
+    cycles = CyclesRenderer(spec)
+    a = cycles.render_view(0, 16)
+    import bpy
+
+    used = {s.material.name for o in bpy.context.scene.objects if o.type == "MESH"
+            for s in o.material_slots if s.material is not None}
+    assert len(spec.objects) == 5 and len(used) == 4  # the two cubes share theirs
+    b = MitsubaRenderer(spec).render_view(0, 16)
+    ratio = a.reshape(-1, 3).mean(0) / b.reshape(-1, 3).mean(0)
+    assert np.all(np.abs(ratio - 1.0) < 0.10), f"Cycles / Mitsuba = {ratio}"
