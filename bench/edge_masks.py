@@ -7,6 +7,7 @@ miss (``centre_missed``: what the outlines are for). Over the adversarial scenes
 stress suites. Prints a Markdown table and writes JSON (``--out``).
 
     OMP_NUM_THREADS=1 python bench/edge_masks.py --samples 4 --out /tmp/edge_masks.json
+    OMP_NUM_THREADS=1 python bench/edge_masks.py --groups family --family-size 960x540
 """
 
 from __future__ import annotations
@@ -39,16 +40,20 @@ def compare(spec: SceneSpec) -> dict:
     return {**out, "seconds": round(time.perf_counter() - t0, 2)}
 
 
-def scenes(samples: int, stress_size: tuple[int, int]):
-    """(group, name, spec) of every scene compared."""
-    for name, build in EDGE_CASES.items():
+def scenes(groups: set[str], samples: int, stress_size: tuple[int, int],
+           family_size: tuple[int, int] | None):
+    """(group, name, spec) of every scene compared: the ``groups`` among adversarial,
+    family (at ``family_size``, :meth:`FamilyConfig.at_size`, or their own) and stress."""
+    for name, build in EDGE_CASES.items() if "adversarial" in groups else ():
         yield "adversarial", name, SceneSpec.from_dict(build())
-    for family in ("flying", "street", "indoor"):
+    for family in ("flying", "street", "indoor") if "family" in groups else ():
         cfg = load_family_config(REPO / "configs" / "families" / f"{family}.yaml")
+        if family_size is not None:
+            cfg = cfg.at_size(*family_size)
         size = f"{cfg.rig.width}x{cfg.rig.height}"
         for index in range(samples):
             yield "family", f"{family}/{index} seed 0 {size}", sample_scene(cfg, 0, index)[0]
-    for suite in SUITES:
+    for suite in SUITES if "stress" in groups else ():
         for k, (_, c) in enumerate(suite_cases(suite, default_rig(*stress_size), 0)):
             yield "stress", f"{suite}/{k} {c.name} {stress_size[0]}x{stress_size[1]}", \
                 SceneSpec.from_dict(c.scene)
@@ -58,13 +63,18 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--samples", type=int, default=4, help="samples per family (seed 0)")
     p.add_argument("--stress-size", default="160x120", help="stress suites' rig WxH")
+    p.add_argument("--family-size", default=None, help="families at WxH (default: their own)")
+    p.add_argument("--groups", default="adversarial,family,stress",
+                   help="comma-separated: adversarial, family, stress")
     p.add_argument("--out", type=Path, default=None, help="JSON results")
     args = p.parse_args()
     size = tuple(int(x) for x in args.stress_size.split("x"))
+    fsize = None if args.family_size is None else tuple(
+        int(x) for x in args.family_size.split("x"))
     rows = []
     print("| group | scene | EDGE px | candidates | missed | differ | centre rules miss |")
     print("|---|---|---|---|---|---|---|")
-    for group, name, spec in scenes(args.samples, size):
+    for group, name, spec in scenes(set(args.groups.split(",")), args.samples, size, fsize):
         r = {"group": group, "scene": name, **compare(spec)}
         rows.append(r)
         print(f"| {group} | {name} | {r['edge']} | {r['candidates']} | {r['missed']} | "

@@ -58,6 +58,9 @@ BATCH_PIXELS = (1 << 20) // EDGE_SUBSAMPLES**2
 #: Offsets (pixels, along u and v) of the sub-ray cast again where one went through a
 #: crack of a closed surface (:func:`subpixel_spread`), tried in turn.
 CRACK_NUDGES_PX = ((1e-3, 0.0), (0.0, 1e-3), (-1e-3, -1e-3))
+#: A sub-ray that sees this much less disparity (pixels) than all its neighbours in the
+#: pixel is suspected of a crack (:func:`subpixel_spread`).
+CRACK_GAP_PX = EDGE_SPREAD_PX / 2
 #: Mitsuba primitives that bound a volume, their normals outward under a to_world of
 #: positive determinant (inward under a mirroring one).
 CLOSED_PRIMITIVES = ("sphere", "cube")
@@ -120,12 +123,34 @@ def subpixel_spread(caster: RayCaster, rig: StereoRig, view: int, pixels: np.nda
                     closed: np.ndarray | None = None) -> np.ndarray:
     """(N,) max - min disparity (pixels) of the n^2 sub-pixel rays of each of ``pixels``
     (N,) row-major pixel indices (the same bits whichever other pixels come with it);
-    ``closed``: see :func:`_depths`."""
+    ``closed``: see :func:`_depths`. Cracks of open meshes too: a sub-ray that sees
+    more than :data:`CRACK_GAP_PX` less disparity than every one of its 4-neighbours
+    in the pixel is cast again through its point moved by each of
+    :data:`CRACK_NUDGES_PX` in turn, and takes the first value that is not so isolated
+    (a real gap that narrow, under 2e-3 px, is taken for a crack)."""
     offsets = subpixel_offsets()
     v, u = np.divmod(pixels.astype(np.int64), rig.width)
-    z = _depths(caster, rig, view, (u[:, None] + offsets[None, :, 0]).ravel(),
-                (v[:, None] + offsets[None, :, 1]).ravel(), closed)
-    d = rig.disparity_from_depth(z).reshape(len(pixels), -1)
+    su = (u[:, None] + offsets[None, :, 0]).ravel()
+    sv = (v[:, None] + offsets[None, :, 1]).ravel()
+    d = rig.disparity_from_depth(_depths(caster, rig, view, su, sv, closed))
+    n = EDGE_SUBSAMPLES
+    grid = d.reshape(len(pixels), n, n)
+    near = np.full(grid.shape, np.inf)  # least disparity among each sub-ray's 4-neighbours
+    near[:, 1:] = np.minimum(near[:, 1:], grid[:, :-1])
+    near[:, :-1] = np.minimum(near[:, :-1], grid[:, 1:])
+    near[:, :, 1:] = np.minimum(near[:, :, 1:], grid[:, :, :-1])
+    near[:, :, :-1] = np.minimum(near[:, :, :-1], grid[:, :, 1:])
+    floor = near.ravel() - CRACK_GAP_PX
+    todo = np.nonzero(d < floor)[0]
+    for du, dv in CRACK_NUDGES_PX:
+        if not len(todo):
+            break
+        again = rig.disparity_from_depth(_depths(caster, rig, view, su[todo] + du,
+                                                 sv[todo] + dv, closed))
+        landed = again >= floor[todo]
+        d[todo[landed]] = again[landed]
+        todo = todo[~landed]
+    d = d.reshape(len(pixels), -1)
     return d.max(axis=1) - d.min(axis=1)
 
 
