@@ -33,6 +33,20 @@ def choose(weights: Weights | dict[str, float], rng: np.random.Generator) -> str
     return names[int(rng.choice(len(names), p=w / w.sum()))]
 
 
+def environment_light(cfg: FamilyConfig, rng: np.random.Generator) -> dict | None:
+    """An ``envmap`` light drawn from ``cfg.environments`` (a built-in map, rotation
+    uniform in [0, 360) degrees, log-uniform intensity), or None: without the section
+    (nothing is drawn from ``rng`` then, so such configs sample as before) or when the
+    draw against its ``probability`` fails."""
+    env = cfg.environments
+    if env is None or rng.random() >= env.probability:
+        return None
+    name = env.maps[int(rng.integers(len(env.maps)))]
+    lo, hi = np.log(env.intensity.low), np.log(env.intensity.high)
+    return {"type": "envmap", "builtin": name, "rotation": float(rng.uniform(0.0, 360.0)),
+            "intensity": float(np.exp(rng.uniform(lo, hi)))}
+
+
 def sample_rig(cfg: FamilyConfig, rng: np.random.Generator) -> RigSpec:
     f = uniform(cfg.rig.fx, rng)
     w, h = cfg.rig.width, cfg.rig.height
@@ -150,6 +164,9 @@ def apply_weather(cfg: FamilyConfig, rig: RigSpec, rng: np.random.Generator, dep
     if night:
         lights[:] = weather.night_lights(lamps, headlights, rng)
         params["night"] = True
+    env = next((lt for lt in lights if lt["type"] == "envmap"), None)
+    if env is not None:
+        params["environment"] = env["builtin"]
     if rng.random() < w.fog:
         density = uniform(w.fog_density, rng)
         extra["fog"] = weather.fog(density, radius=max(30.0, 1.5 * depths.far))

@@ -36,10 +36,12 @@ from pydantic import (
     model_validator,
 )
 
+from scenes.environments import BUILTIN_ENVIRONMENTS, builtin_environments
 from scenes.errors import SpecError
 from scenes.photos import BUILTIN_PREFIX, pool_folder, pool_images
 from scenes.spec import (
     MAX_MISCALIBRATION_DEG,
+    EnvmapLight,
     FogSpec,
     OmitsNone,
     RigSpec,
@@ -481,10 +483,42 @@ class TexturePool(Strict):
         return str(path)
 
 
+class EnvironmentDraw(Strict):
+    """``environments``: HDR environment maps as the world light of the families' samples
+    (docs/scenes.md, "Environment maps").
+
+    ``probability``: the chance that a sample's environment emitter is an ``envmap``
+    (street: instead of its sun-sky or overcast sky, lighting it and seen in its glass;
+    indoor: instead of its constant ambient, seen through the windows that open onto the
+    sky and in mirrors; flying: instead of its constant ambient, lighting the objects and
+    seen in their reflections, the backdrop hiding the sky). ``maps``: the
+    built-in environments drawn from, uniformly (:data:`scenes.environments
+    .BUILTIN_ENVIRONMENTS`, found in the installed bpy). ``intensity``: the map's
+    radiance scale, drawn log-uniformly; the rotation about ``world_up`` is uniform in
+    [0, 360) degrees.
+    """
+
+    probability: Prob = 0.5
+    maps: list[str] = Field(default_factory=lambda: list(BUILTIN_ENVIRONMENTS), min_length=1,
+                            max_length=64)
+    intensity: Annotated[PositiveRange, _like(EnvmapLight, "intensity")] = _range(0.5, 2.0)
+
+    @field_validator("maps")
+    @classmethod
+    def _built_in(cls, value: list[str]) -> list[str]:
+        found = builtin_environments()
+        for name in value:
+            if name not in found:
+                have = ", ".join(found) or "none: bpy is not installed or ships no studiolights"
+                raise ValueError(f"unknown built-in environment '{name}' (found: {have})")
+        return value
+
+
 class FamilyConfig(OmitsNone):
-    """One family's sampling ranges (see docs/scenes.md). ``miscalibration`` and
-    ``textures`` (optional, left out of the resolved config when absent) sample
-    miscalibrated rigs and photographs from a texture pool."""
+    """One family's sampling ranges (see docs/scenes.md). ``miscalibration``,
+    ``textures`` and ``environments`` (optional, left out of the resolved config when
+    absent) sample miscalibrated rigs, photographs from a texture pool and HDR
+    environment maps."""
 
     family: Literal["flying", "street", "indoor"]
     rig: RigRanges = Field(default_factory=RigRanges)
@@ -501,7 +535,8 @@ class FamilyConfig(OmitsNone):
     indoor: IndoorParams = Field(default_factory=IndoorParams)
     miscalibration: MiscalibrationRanges | None = None
     textures: TexturePool | None = None
-    OMIT_NONE = ("miscalibration", "textures")
+    environments: EnvironmentDraw | None = None
+    OMIT_NONE = ("miscalibration", "textures", "environments")
 
     @model_validator(mode="after")
     def _reachable_depths(self) -> FamilyConfig:

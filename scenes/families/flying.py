@@ -14,6 +14,7 @@ import numpy as np
 from scenes.builders import Z_UP_TO_WORLD, flying_shape
 from scenes.families.common import (
     apply_weather,
+    environment_light,
     family_scene,
     integer,
     material,
@@ -74,7 +75,8 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[SceneSpec, dict
         part = flying_shape(rng=rng, size=1.0)[0]
         placement = np.asarray(pose(random_rotation(rng), (size,) * 3, centre))
         objects.append(part_object(f"shape{k}", part, placement @ Z_UP_TO_WORLD, mat))
-    lights = [{"type": "constant", "radiance": float(rng.uniform(0.6, 1.2))}]
+    lights = [environment_light(cfg, rng)  # the world light: an HDR map or a constant
+              or {"type": "constant", "radiance": float(rng.uniform(0.6, 1.2))}]
     if rng.random() < 0.5:
         lights.append({"type": "point", "position": frustum_point(rig, depths.near, rng).tolist(),
                        "intensity": float(rng.uniform(2, 8)) * depths.near**2})

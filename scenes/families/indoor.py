@@ -20,6 +20,7 @@ from scenes import material_library as lib
 from scenes.families.common import (
     apply_weather,
     choose,
+    environment_light,
     family_scene,
     integer,
     material,
@@ -385,7 +386,10 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[SceneSpec, dict
         ceiling_lamps.append(s.camera_point(np.array([
             rng.uniform(cx0, cx1), rng.uniform(min(max(cy0, 0.0), cy1), cy1),
             room.height - 0.1])))
-    lights = [{"type": "constant", "radiance": float(rng.uniform(0.2, 0.5))}]
+    # the world outside: an HDR map (``environments``: through the windows, in mirrors)
+    # or a constant ambient
+    lights = [environment_light(cfg, rng)
+              or {"type": "constant", "radiance": float(rng.uniform(0.2, 0.5))}]
     lights += [{"type": "point", "position": lamp.tolist(),
                 "intensity": float(rng.uniform(0.1, 0.3)) * far**2} for lamp in ceiling_lamps]
     lights += [{"type": "point", "position": lamp.tolist(),

@@ -34,6 +34,7 @@ from scenes.builders import (
 from scenes.families.common import (
     apply_weather,
     choose,
+    environment_light,
     family_scene,
     integer,
     part_object,
@@ -295,9 +296,12 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[SceneSpec, dict
         for k in range(3):
             objects.append(_puddle(k, rng, lanes_half, near, far, h))
 
-    # one environment emitter: sun and sky (70 %) or an overcast constant sky
-    lights = (daylight(rng) if rng.random() < 0.7 else
-              [{"type": "constant", "radiance": float(rng.uniform(0.5, 1.2))}])
+    # one environment emitter: an HDR map (``environments``), else sun and sky (70 %) or
+    # an overcast constant sky
+    env = environment_light(cfg, rng)
+    lights = [env] if env is not None else (
+        daylight(rng) if rng.random() < 0.7 else
+        [{"type": "constant", "radiance": float(rng.uniform(0.5, 1.2))}])
     # lamps at the street-light heads, headlights of the cars (in the camera frame)
     lamps = [np.array([pole_x - 2.0, h - 7.9, float(y)]) for y in pole_ys[1::2]]
     heads = [(np.array([x, h - 0.7, y - 2.3 * np.sign(x)]),
