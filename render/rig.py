@@ -197,7 +197,16 @@ class StereoRig:
 
     @classmethod
     def read_calib_json(cls, path: Path) -> StereoRig:
-        return cls.from_calib_dict(json.loads(Path(path).read_text()))
+        """The rig of a ``calib.json`` (:func:`read_calib_json`; rectified nominal keys,
+        ``width``, ``height``, ``baseline``); a :class:`SpecError` naming the file
+        otherwise."""
+        data = read_calib_json(path)
+        try:
+            return cls.from_calib_dict(data)
+        except KeyError as exc:
+            raise SpecError(f"{path}: not a readable calib.json (no key {exc})") from None
+        except (ValueError, TypeError) as exc:
+            raise SpecError(f"{path}: not a readable calib.json ({exc})") from None
 
     def to_calib_txt(self, ndisp: int | None = None) -> str:
         """Middlebury ``calib.txt`` text of the nominal calibration: 0-based principal
@@ -227,6 +236,44 @@ def _parse_matrix(text: str, key: str, path: Path) -> np.ndarray:
     if m.shape != (3, 3):
         raise SpecError(f"{path}: {key} is not a 3x3 matrix")
     return m
+
+
+#: The matrices every ``calib.json`` holds and their shapes (the camera model of
+#: DESIGN.md: ``X1 = R @ X0 + T``, pixels and metres).
+CALIB_MATRICES = {"K0": (3, 3), "K1": (3, 3), "R": (3, 3), "T": (3,)}
+
+
+def parse_calib_json(text: str | bytes, path: Path | str) -> dict:
+    """The mapping of a ``calib.json``'s text (``path`` names it in errors), with the
+    :data:`CALIB_MATRICES` as float64 arrays (any rig, rectified or not). Raises
+    :class:`SpecError` naming the file when the text is not JSON, not an object, or a
+    matrix is missing, not numeric or of another shape. The one ``calib.json`` parser:
+    :meth:`StereoRig.read_calib_json`, the data loaders and ``check`` read through it."""
+    try:
+        data = json.loads(text)
+        if not isinstance(data, dict):
+            raise ValueError("not a JSON object")
+        for key, shape in CALIB_MATRICES.items():
+            if key not in data:
+                raise ValueError(f"no key {key!r}")
+            value = np.asarray(data[key], dtype=np.float64)
+            if value.shape != shape:
+                raise ValueError(f"{key} has shape {value.shape}, not {shape}")
+            data[key] = value
+    except (ValueError, TypeError) as exc:  # json's decode error is a ValueError
+        raise SpecError(f"{path}: not a readable calib.json ({exc})") from None
+    return data
+
+
+def read_calib_json(path: Path | str) -> dict:
+    """:func:`parse_calib_json` of a file; a missing or unreadable file is a
+    :class:`SpecError` naming it."""
+    try:
+        text = Path(path).read_bytes()
+    except OSError as exc:
+        raise SpecError(f"{path}: not a readable calib.json "
+                        f"({exc.strerror or exc})") from None
+    return parse_calib_json(text, path)
 
 
 def read_calib_txt(path: Path) -> tuple[StereoRig, dict[str, float]]:

@@ -33,6 +33,27 @@ def test_calib_json_round_trip(tmp_path):
     assert (back.width, back.height, back.baseline) == (64, 48, 0.2)
 
 
+@pytest.mark.parametrize("edit, needle", [
+    (lambda d: "not json", "Expecting value"),
+    (lambda d: "[1, 2]", "not a JSON object"),
+    (lambda d: {k: v for k, v in d.items() if k != "K1"}, "no key 'K1'"),
+    (lambda d: {**d, "T": [0.2, 0.0]}, "T has shape (2,), not (3,)"),
+    (lambda d: {**d, "R": [["a", 0, 0], [0, 1, 0], [0, 0, 1]]}, "could not convert"),
+    (lambda d: {k: v for k, v in d.items() if k != "baseline"}, "no key 'baseline'"),
+], ids=["text", "array", "no-K1", "T-shape", "R-text", "no-baseline"])
+def test_a_bad_calib_json_is_one_error_naming_the_file(tmp_path, edit, needle):
+    make_rig(width=64, height=48).write_calib_json(tmp_path / "calib.json")
+    data = edit(json.loads((tmp_path / "calib.json").read_text()))
+    path = tmp_path / "calib.json"
+    path.write_text(data if isinstance(data, str) else json.dumps(data))
+    with pytest.raises(SpecError) as err:
+        StereoRig.read_calib_json(path)
+    assert str(err.value).startswith(f"{path}: not a readable calib.json (")
+    assert needle in str(err.value)
+    with pytest.raises(SpecError, match=r"missing\.json: not a readable calib\.json"):
+        StereoRig.read_calib_json(tmp_path / "missing.json")
+
+
 def test_calib_txt_round_trip_converts_pixel_centres_and_millimetres(tmp_path):
     rig = make_rig(width=64, height=48, f=51.5, cx=30.25, cy=22.0, baseline=0.2, doffs=1.5)
     rig.write_calib_txt(tmp_path / "calib.txt", ndisp=40)

@@ -260,3 +260,11 @@ def test_predict_rejects_pairs_of_different_sizes(demo, tmp_path):
     res = cli("predict", "--checkpoint", tmp_path / "none.pt", tmp_path / "a.png",
               tmp_path / "a.png", "--out", tmp_path / "p")
     assert res.returncode == 2 and "checkpoint not found" in res.stderr
+    (tmp_path / "calib.json").write_text('{"K0": [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}')
+    res = cli("predict", "--checkpoint", demo / "run" / "checkpoints" / "last.pt",
+              tmp_path / "a.png", tmp_path / "a.png", "--calib", tmp_path / "calib.json",
+              "--out", tmp_path / "p")
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+    assert res.stderr.strip() == (f"error: {tmp_path / 'calib.json'}: not a readable "
+                                  "calib.json (no key 'K1')")
+    assert not (tmp_path / "p").exists()

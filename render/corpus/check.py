@@ -26,7 +26,6 @@ SPECULAR or TRANSPARENT pixels of that view's masks, and disparity 0 where inval
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,6 +35,7 @@ from scipy import ndimage
 from render.corpus.dataset import Dataset, sha256
 from render.io import read_exr, read_pfm, read_png
 from render.masks import Mask
+from render.rig import read_calib_json
 from render.truth.layers import LAYER_FILES, layer_files, read_second_layer
 from scenes.errors import SpecError
 from scenes.materials import MaterialClass
@@ -119,7 +119,7 @@ def check_sample(ds: Dataset, entry: dict) -> SampleCheck:
 def check_contents(folder: Path, res: SampleCheck) -> SampleCheck:
     """Shapes, dtypes and ground-truth QA of the files in sample ``folder``, into ``res``."""
     try:
-        calib = json.loads((folder / "calib.json").read_text())
+        calib = read_calib_json(folder / "calib.json")
         size = (calib["height"], calib["width"])
         for name, shape, dtype in (("im0.png", (*size, 3), np.uint8),
                                    ("im1.png", (*size, 3), np.uint8),

@@ -25,7 +25,6 @@ A sample is a plain dict (so that ``torch.utils.data.default_collate`` batches i
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -35,10 +34,12 @@ from torch.utils.data import default_collate
 
 from render.io import read_png
 from render.masks import Mask
-from render.rig import PIXEL_CENTRE_OFFSET, StereoRig
+from render.rig import CALIB_MATRICES, PIXEL_CENTRE_OFFSET, StereoRig
+from render.rig import parse_calib_json as parse_calib_mapping
+from render.rig import read_calib_json as read_calib_mapping
 from scenes.errors import SpecError
 
-CALIB_KEYS = ("K0", "K1", "R", "T")
+CALIB_KEYS = tuple(CALIB_MATRICES)
 #: The optional keys of layer 2 (:func:`add_layer2`).
 LAYER2_KEYS = ("disparity_layer2", "valid_layer2", "weight_layer2")
 
@@ -77,21 +78,16 @@ def calib_from_rig(rig: StereoRig) -> dict[str, np.ndarray]:
 
 def read_calib_json(path: Path) -> dict[str, np.ndarray]:
     """``K0``, ``K1``, ``R``, ``T`` of our ``calib.json`` (any rig, rectified or not)."""
-    try:
-        text = Path(path).read_text()
-    except OSError as exc:
-        raise SpecError(f"{path}: not a readable calib.json ({exc})") from None
-    return parse_calib_json(text, path)
+    return _matrices(read_calib_mapping(path))
 
 
 def parse_calib_json(text: str | bytes, path: Path | str) -> dict[str, np.ndarray]:
     """:func:`read_calib_json` of a file's text (``path`` names it in errors)."""
-    try:
-        data = json.loads(text)
-        calib = {key: np.asarray(data[key], dtype=np.float64) for key in CALIB_KEYS}
-    except (ValueError, KeyError, TypeError) as exc:
-        raise SpecError(f"{path}: not a readable calib.json ({exc})") from None
-    return calib
+    return _matrices(parse_calib_mapping(text, path))
+
+
+def _matrices(data: dict) -> dict[str, np.ndarray]:
+    return {key: data[key] for key in CALIB_KEYS}
 
 
 def from_zero_based(k: np.ndarray) -> np.ndarray:
