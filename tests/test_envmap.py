@@ -17,7 +17,7 @@ from test_bad_input import assert_one_error
 from test_cli import cli
 
 from render.api import render_file, render_sample
-from render.io import read_exr, read_png, write_exr
+from render.io import read_exr, read_pfm, read_png, write_exr
 from render.masks import Mask
 from render.mitsuba.scene import envmap_to_world
 from scenes.environments import BUILTIN_ENVIRONMENTS, builtin_environments
@@ -71,10 +71,11 @@ def test_the_built_in_environments_are_found_in_the_installed_bpy():
 
 
 def test_doctor_lists_the_built_in_environments():
-    res = cli("doctor")
-    assert res.returncode == 0, res.stderr
-    line = next(x for x in res.stdout.splitlines() if x.startswith("environments:"))
-    assert "8 built-in" in line and all(name in line for name in BUILTIN_ENVIRONMENTS)
+    from render.doctor import _environments_line  # doctor_report also starts bpy (slow)
+
+    line = _environments_line()
+    assert line.startswith("environments: 8 built-in")
+    assert all(name in line for name in BUILTIN_ENVIRONMENTS)
 
 
 def test_envmap_up_and_rotation_map_to_the_world():
@@ -103,6 +104,18 @@ def test_envmap_keeps_the_exact_ground_truth_and_sky_stays_sky(rendered):
     rgb = np.stack([lin[c] for c in "RGB"], -1)
     assert rgb[sky].std(0).max() > 0.02
     assert (const / "im0.png").read_bytes() != (env / "im0.png").read_bytes()
+
+
+def test_the_ground_truth_never_reads_the_map(rendered):
+    """The truth's scenes leave the environment out: a map that is nowhere to be found
+    still gives the same exact truth (the images would fail, the truth does not)."""
+    from render.pipeline import ground_truth
+
+    const, _ = rendered
+    spec = SceneSpec.from_dict(scene({"type": "envmap", "path": "/nonexistent/map.exr"}))
+    truth = ground_truth(spec).truth(0)
+    np.testing.assert_array_equal(truth.disparity, read_pfm(const / "disp0.pfm"))
+    np.testing.assert_array_equal(truth.masks, read_png(const / "masks0.png"))
 
 
 def test_a_mirror_shows_the_environment(rendered):
@@ -153,9 +166,6 @@ def test_envmap_file_path_renders_like_the_built_in(tmp_path):
     ({"type": "envmap", "path": "maps/none.exr"}, ("lights[0]", "not found", "none.exr")),
     ({"type": "envmap", "path": "maps/sky.png"}, ("lights[0].path", "sky.png",
                                                    "not an OpenEXR file")),
-    ({"type": "envmap"}, ("lights[0]", "exactly one of 'builtin'")),
-    ({"type": "envmap", "builtin": "city", "path": "maps/sky.png"},
-     ("lights[0]", "exactly one of 'builtin'")),
 ])
 def test_bad_envmap_is_one_error_line(tmp_path, light, needles):
     (tmp_path / "maps").mkdir()
@@ -166,6 +176,13 @@ def test_bad_envmap_is_one_error_line(tmp_path, light, needles):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("light", [{"type": "envmap"},
+                                   {"type": "envmap", "builtin": "city", "path": "a.exr"}])
+def test_envmap_needs_exactly_one_source(light):
+    with pytest.raises(SpecError, match=r"^scene: lights\[0\]: give exactly one of 'builtin'"):
+        SceneSpec.from_dict(scene(light))
+
+
 def test_envmap_with_another_environment_light_is_an_error():
     data = scene({"type": "envmap", "builtin": "city"})
     data["lights"].append({"type": "constant", "radiance": 1.0})
@@ -174,18 +191,26 @@ def test_envmap_with_another_environment_light_is_an_error():
 
 
 @pytest.mark.bpy
-def test_cycles_renders_the_envmap_like_mitsuba():
+def test_cycles_renders_the_envmap_like_mitsuba(tmp_path):
     """Cycles bakes Mitsuba's own envmap into its world: the sky pixels away from the
-    horizon and the ball (direct views of the environment) agree pixel by pixel."""
+    horizon and the ball (direct views of the environment) agree pixel by pixel. The map
+    is a user's file by relative path (a copy of the built-in forest in a temporary
+    folder), resolved from the scene's folder in both backends."""
+    import shutil
+
     from scipy import ndimage
 
     from render.cycles.renderer import CyclesRenderer
     from render.mitsuba.renderer import MitsubaRenderer
     from render.pipeline import ground_truth
+    from render.sample_assets import SampleAssets
 
-    spec = SceneSpec.from_dict(scene({"type": "envmap", "builtin": "forest",
+    (tmp_path / "maps").mkdir()
+    shutil.copyfile(builtin_environments()["forest"], tmp_path / "maps" / "forest.exr")
+    spec = SceneSpec.from_dict(scene({"type": "envmap", "path": "maps/forest.exr",
                                       "rotation": 30.0, "intensity": 1.5}))
-    grey = [r(spec).render_view(0, 16).mean(-1) for r in (CyclesRenderer, MitsubaRenderer)]
+    grey = [r(spec, SampleAssets(tmp_path)).render_view(0, 16).mean(-1)
+            for r in (CyclesRenderer, MitsubaRenderer)]
     inner = ndimage.binary_erosion(~np.isfinite(ground_truth(spec).truth(0).depth),
                                    iterations=3)
     assert inner.sum() > 300

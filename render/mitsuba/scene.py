@@ -283,14 +283,19 @@ def envmap_to_world(light: EnvmapLight, world_up: list[float]) -> np.ndarray:
     return turn @ _rotation_between(_ENVMAP_LOCAL_UP, up)
 
 
-def light_entries(spec: SceneSpec, base_dir=None) -> dict[str, dict]:
+def light_entries(spec: SceneSpec, base_dir=None, environments: bool = True
+                  ) -> dict[str, dict]:
     """Mitsuba emitters (and emitting rectangles for area lights) keyed for the scene;
-    ``base_dir`` resolves relative environment map paths."""
+    ``base_dir`` resolves relative environment map paths. ``environments=False`` leaves
+    the ``envmap`` lights out (their files are then never read: the ground truth's
+    scenes need only the area lights)."""
     from scenes.environments import environment_path
 
     out: dict[str, dict] = {}
     for j, light in enumerate(spec.lights):
         if isinstance(light, EnvmapLight):
+            if not environments:
+                continue
             out[f"l{j}"] = {"type": "envmap",
                             "filename": str(environment_path(light, base_dir, f"lights[{j}]")),
                             "scale": light.intensity,
@@ -386,7 +391,7 @@ def build_scene(spec: SceneSpec, rig: StereoRig, assets: SampleAssets,
         if include(obj):
             scene[f"o{i}"] = shape_value(obj, f"objects[{i}]", bsdfs, geometry_only)
     if lights:
-        entries = light_entries(spec, assets.base_dir)
+        entries = light_entries(spec, assets.base_dir, environments=not geometry_only)
         scene.update({k: v for k, v in entries.items()
                       if not geometry_only or k.startswith("a")})
     try:
