@@ -950,10 +950,19 @@ class SceneSpec(Strict):
 
 
 class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader with YAML 1.2's floats: ``1e-3`` and ``2E5`` are numbers
-    (YAML 1.1, PyYAML's default, wants ``1.0e-3`` and reads ``1e-3`` as a string)."""
+    """PyYAML's safe loader with YAML 1.2's core scalars: ``1e-3`` and ``2E5`` are
+    numbers (YAML 1.1, PyYAML's default, wants ``1.0e-3`` and reads ``1e-3`` as a
+    string), and only ``true`` / ``false`` are booleans (YAML 1.1 also reads ``on``,
+    ``off``, ``yes``, ``no``, ``y`` and ``n`` as booleans, so ``denoise: off`` would be
+    ``False``, not the value ``off``)."""
 
 
+_BOOL = "tag:yaml.org,2002:bool"
+_Loader.yaml_implicit_resolvers = {
+    first: [(tag, rx) for tag, rx in resolvers if tag != _BOOL]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_Loader.add_implicit_resolver(_BOOL, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
+                              list("tTfF"))
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
@@ -961,8 +970,8 @@ _Loader.add_implicit_resolver(
 
 
 def load_yaml(text: str) -> Any:
-    """Parse YAML text (safe: plain data only) with YAML 1.2's exponent floats; config
-    files and ``--set`` values read through this one parser."""
+    """Parse YAML text (safe: plain data only) with YAML 1.2's floats and booleans
+    (:class:`_Loader`); config files and ``--set`` values read through this one parser."""
     return yaml.load(text, Loader=_Loader)
 
 

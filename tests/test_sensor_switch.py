@@ -111,3 +111,16 @@ def test_a_rendered_pair_with_the_sensor_off_has_no_noise(tmp_path):
             assert scale[0] == scale[1]
     assert errors["off"] == [0.0, 0.0]
     assert min(errors["on"]) > 1.0, errors
+
+
+def test_off_is_the_word_off_in_config_files_and_set(tmp_path):
+    # YAML 1.1 reads off / on / yes / no as booleans; configs read YAML 1.2 (true, false)
+    path = tmp_path / "flying.yaml"
+    path.write_text(TINY % "off" + "denoise: off\n")
+    cfg = load_family_config(path)
+    assert (cfg.sensor.model, cfg.denoise) == ("off", "off")
+    path.write_text(TINY % "false" + "denoise: yes\n")
+    with pytest.raises(SpecError, match=r"flying\.yaml: denoise"):
+        load_family_config(path)  # 'yes' is a word, not a denoiser
+    path.write_text(TINY % "false")
+    assert load_family_config(path).sensor.model == "off"  # a YAML boolean still works
