@@ -1,4 +1,4 @@
-"""SceneSpec -> Mitsuba scene: shapes, principled BSDFs, textures, lights and the two sensors.
+"""SceneSpec -> Mitsuba scene: shapes, BSDFs (shared per material), textures, lights, two sensors.
 
 Shape keys in the Mitsuba scene are ``o<i>`` for object ``i`` and ``a<j>`` for area light
 ``j``; :func:`surface_index` maps a key back to the surface index used by the ground
