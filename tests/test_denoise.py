@@ -130,3 +130,24 @@ def test_cycles_denoises_with_its_own_oidn():
     err_clean = np.mean((view0("oidn", 2) - reference) ** 2)
     # measured 0.52 (Cycles is less noisy than Mitsuba at 2 spp; both are deterministic)
     assert err_clean < 0.6 * err_raw, (err_raw, err_clean)
+
+
+def test_denoising_does_not_import_torch_but_works_beside_it():
+    """pyoidn would import torch (seconds per render process); ours hides it while
+    pyoidn is imported, and a process that has torch already denoises the same."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import sys, numpy as np\n"
+            "{first}"
+            "from render.imaging.denoise import denoise\n"
+            "x = np.random.default_rng(0).random((16, 16, 3), dtype=np.float32)\n"
+            "y = denoise(x, x, x)\n"
+            "print('torch' in sys.modules, float(y.sum()))\n")
+    root = Path(__file__).resolve().parents[1]
+    outs = [subprocess.run([sys.executable, "-c", code.format(first=first)], cwd=root,
+                           capture_output=True, text=True, check=True).stdout.split()
+            for first in ("", "import torch\n")]
+    assert outs[0][0] == "False" and outs[1][0] == "True"
+    assert outs[0][1] == outs[1][1]  # the same OIDN result either way
