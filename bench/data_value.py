@@ -65,7 +65,7 @@ from pydantic import ValidationError
 from bench.arguments import fit_crop, parse_size
 from render.api import generate
 from render.corpus.dataset import Dataset
-from render.paths import check_output_file
+from render.paths import check_output_file, replace_text
 from scenes.errors import SpecError
 from scenes.families import FamilyConfig, load_family_config
 from scenes.spec import format_validation_error, read_structured
@@ -227,9 +227,7 @@ def read_json(path: Path, default):
 
 
 def write_json(path: Path, data) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=str) + "\n")
-    os.replace(tmp, path)
+    replace_text(path, json.dumps(data, indent=2, default=str) + "\n")
 
 
 def evaluate_missing(method_of, cache: Path, sets: list[dict], who: str) -> tuple[dict, float]:

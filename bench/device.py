@@ -94,7 +94,7 @@ import numpy as np
 import torch
 
 from bench.arguments import parse_size
-from render.paths import check_output_file, check_output_folder
+from render.paths import check_output_file, check_output_folder, replace_text
 from scenes.errors import SpecError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -549,9 +549,7 @@ def table(report: dict) -> str:
 
 def write_json(out: Path, report: dict) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(out.suffix + ".tmp")
-    tmp.write_text(json.dumps(report, indent=2) + "\n")
-    tmp.replace(out)
+    replace_text(out, json.dumps(report, indent=2) + "\n")
 
 
 def device_info(cpu: bool) -> dict:

@@ -75,6 +75,14 @@ def temporary(path: Path | str, mark: str = ".tmp-") -> Path:
     return path.with_name(f".{path.name}{mark}{os.getpid()}")
 
 
+def replace_text(path: Path | str, text: str) -> None:
+    """Write ``text`` to ``path`` atomically: into its :func:`temporary`, then renamed
+    over it, so a reader sees the old file or the new one, never half of one."""
+    tmp = temporary(path)
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
 def drop_stale_temporaries(folder: Path | str) -> list[Path]:
     """Remove every :func:`temporary` (file or folder) in ``folder`` (not below it), as
     left by a killed writer; returns what was removed. Call only where no writer of that

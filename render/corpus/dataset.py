@@ -22,7 +22,7 @@ import numpy as np
 
 from render.io import read_pfm, read_png
 from render.masks import Mask
-from render.paths import temporary
+from render.paths import replace_text
 from scenes.errors import SpecError
 
 GENERATOR = "mocha-synth"
@@ -63,9 +63,7 @@ def sha256(path: Path) -> str:
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
-    tmp = temporary(path)
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp, path)
+    replace_text(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
 
 
 def sample_stats(folder: Path) -> dict[str, Any]:
