@@ -207,9 +207,7 @@ class RiskyGeometry:
     def from_spec(cls, spec: SceneSpec, assets: SampleAssets) -> RiskyGeometry:
         import trimesh
 
-        from render.rig import StereoRig as Rig
-
-        rig = Rig.from_spec(spec.rig)
+        rig = StereoRig.from_spec(spec.rig)
         eyes = np.stack([rig.camera_to_world(v)[:3, 3] for v in (0, 1)])
         parts, prims = [], []
         closed = np.zeros(1 + len(spec.objects) + sum(isinstance(li, AreaLight)
@@ -224,7 +222,7 @@ class RiskyGeometry:
                 parts.append(mesh_edges(world, tri.faces))
                 mesh = trimesh.Trimesh(world, tri.faces, process=True)
                 if mesh.is_watertight and mesh.is_winding_consistent and abs(mesh.volume) > 0:
-                    inside = mesh.contains(eyes).any() if len(mesh.faces) else False
+                    inside = mesh.contains(eyes).any()
                     closed[i + 1] = 0 if inside else (1 if mesh.volume > 0 else -1)
             else:
                 prims.append(Primitive(obj.shape.type, m))
@@ -245,11 +243,8 @@ class RiskyGeometry:
         ``covered``)."""
         edges = MeshEdges.concatenate([self.meshes, *(p.edges(rig, view)
                                                       for p in self.primitives)])
-
-        def depth_at(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-            origin, dirs, norm = _rays(rig, view, u, v)
-            return caster.distances(origin, dirs) / norm
-        return outline_pixels(rig, view, outline_segments(rig, view, edges), depth_at, covered)
+        return outline_pixels(rig, view, outline_segments(rig, view, edges),
+                              lambda u, v: _depths(caster, rig, view, u, v, None), covered)
 
 
 #: The 4 neighbour offsets (dy, dx) that, each taken from both of its ends, are the 8.
