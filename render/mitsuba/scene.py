@@ -158,10 +158,9 @@ class SceneBsdfs:
     tests that compare images and ground truth with it.
     """
 
-    def __init__(self, assets: SampleAssets, bitmaps: dict | None = None,
-                 reference: bool = False):
+    def __init__(self, assets: SampleAssets, reference: bool = False):
         self.assets = assets
-        self.bitmaps = {} if bitmaps is None else bitmaps
+        self.bitmaps: dict = {}  # texture key -> mi.Bitmap, shared by the BSDFs
         self.reference = reference
         #: Set when a primitive was built as a mesh (:func:`shape_value`).
         self.tessellated = False
@@ -355,8 +354,8 @@ def fog_medium(spec: SceneSpec):
 
 def build_scene(spec: SceneSpec, rig: StereoRig, assets: SampleAssets,
                 include: Callable[[ObjectSpec], bool], sensors: tuple[int, ...] = (),
-                lights: bool = True, bitmaps: dict | None = None,
-                geometry_only: bool = False, bsdfs: SceneBsdfs | None = None):
+                lights: bool = True, geometry_only: bool = False,
+                bsdfs: SceneBsdfs | None = None):
     """Load a Mitsuba scene with the objects for which ``include(obj)`` is true.
 
     Args:
@@ -365,9 +364,8 @@ def build_scene(spec: SceneSpec, rig: StereoRig, assets: SampleAssets,
             renders ``sensors[k]``), with the path integrator (volpath with fog) and,
             with fog, the fog ball; empty for a ground-truth-only scene.
         lights: add emitters (area lights are surfaces: the ground truth needs them).
-        bitmaps: texture bitmaps shared with the sample's other scenes (:func:`bsdf_dict`).
-        bsdfs: the BSDFs shared with the sample's other scenes (a new
-            :class:`SceneBsdfs` of ``assets`` and ``bitmaps`` when None).
+        bsdfs: the BSDFs (and their texture bitmaps) shared with the sample's other
+            scenes (a new :class:`SceneBsdfs` of ``assets`` when None).
         geometry_only: what ray casting needs and nothing else: every surface with
             :data:`GEOMETRY_BSDF` (no textures, no UVs) and, of the lights, only the area
             lights' rectangles (still emitting: they are surfaces of the ground truth).
@@ -386,7 +384,7 @@ def build_scene(spec: SceneSpec, rig: StereoRig, assets: SampleAssets,
             scene["fog"] = {"type": "sphere", "center": rig.to_world[:3, 3].tolist(),
                             "radius": spec.fog.radius, "bsdf": {"type": "null"},
                             "interior": medium}
-    bsdfs = SceneBsdfs(assets, bitmaps) if bsdfs is None else bsdfs
+    bsdfs = SceneBsdfs(assets) if bsdfs is None else bsdfs
     for i, obj in enumerate(spec.objects):
         if include(obj):
             scene[f"o{i}"] = shape_value(obj, f"objects[{i}]", bsdfs, geometry_only)
