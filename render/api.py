@@ -22,12 +22,14 @@ from scenes.suite_names import SUITE_NAMES
 
 
 def render_file(scene_path: Path, out: Path, spp: int | None = None, overwrite: bool = False,
-                linear_exr: bool = False, backend: str = "mitsuba") -> RenderStats:
-    """``mocha-synth render``: load a JSON/YAML scene file and render it into ``out``."""
+                linear_exr: bool = False, backend: str = "mitsuba",
+                clean_pass: bool = False) -> RenderStats:
+    """``mocha-synth render``: load a JSON/YAML scene file and render it into ``out``
+    (``clean_pass``: also the clean images, :func:`render.pipeline.render_sample`)."""
     scene_path = Path(scene_path)
     spec = SceneSpec.load(scene_path)
     return render_sample(spec, out, scene_path.parent.resolve(), spp, overwrite, linear_exr,
-                         backend)
+                         backend, clean_pass)
 
 
 def render_stress(suite: str, out: Path, width: int = 320, height: int = 240,

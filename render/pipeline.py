@@ -46,7 +46,8 @@ def ground_truth(spec: SceneSpec, base_dir: Path | None = None,
 
 def render_sample(spec: SceneSpec, out: Path, base_dir: Path | None = None,
                   spp: int | None = None, overwrite: bool = False,
-                  linear_exr: bool = False, backend: str = "mitsuba") -> RenderStats:
+                  linear_exr: bool = False, backend: str = "mitsuba",
+                  clean_pass: bool = False) -> RenderStats:
     """Render ``spec`` into the sample folder ``out`` (created atomically).
 
     Args:
@@ -58,6 +59,8 @@ def render_sample(spec: SceneSpec, out: Path, base_dir: Path | None = None,
         linear_exr: also write im0.exr / im1.exr with linear radiance.
         backend: one of :data:`render.names.BACKENDS` for the images; ground truth
             always comes from the exact Mitsuba ray caster.
+        clean_pass: also write im0_clean.png / im1_clean.png, the same render before the
+            sensor's noise, vignetting and JPEG (:func:`render.imaging.develop.develop`).
 
     ``out`` is checked (writable, and new unless ``overwrite``) before any rendering.
     Textures and meshes are made once for all of the sample's scenes
@@ -76,14 +79,14 @@ def render_sample(spec: SceneSpec, out: Path, base_dir: Path | None = None,
     truths = (truth.truth(0), truth.truth(1))
     flow = truth.flow()  # None for a perfect rig
     t3 = time.perf_counter()
-    images, linear = develop(spec, truth.rig, linear, truth.imaged(truths))
+    images, linear, clean = develop(spec, truth.rig, linear, truth.imaged(truths), clean_pass)
     t4 = time.perf_counter()
     files: dict[str, str] = {}
 
     def fill(tmp: Path) -> None:
         with recording_digests() as digests:
             write_sample_files(tmp, spec, truth.rig, images, truths,
-                               linear if linear_exr else None, flow, base_dir)
+                               linear if linear_exr else None, flow, base_dir, clean)
         files.update({p.relative_to(tmp).as_posix(): h for p, h in digests.items()})
 
     atomic_folder(out, fill, overwrite=overwrite)

@@ -35,10 +35,13 @@ from scenes.spec import EnvmapLight, ImageTexture, ObjectSpec, SceneSpec, ShapeS
 
 #: The files every sample folder has. Samples rendered since layered ground truth also
 #: have :data:`render.truth.layers.LAYER_FILES` (readers accept samples without them); fog adds
-#: ``transmittance*.exr``, ``--linear-exr`` ``im*.exr``, inline meshes ``meshes/``.
+#: ``transmittance*.exr``, ``--linear-exr`` ``im*.exr``, the clean pass
+#: :data:`CLEAN_FILES`, inline meshes ``meshes/``.
 SAMPLE_FILES = ("im0.png", "im1.png", "disp0.pfm", "disp1.pfm", "depth0.exr", "depth1.exr",
                 "masks0.png", "masks1.png", "mask0nocc.png", "calib.json", "calib.txt",
                 "scene.json")
+#: The clean pass of both views (``render --clean-pass``, ``sensor: {clean_pass: true}``).
+CLEAN_FILES = ("im0_clean.png", "im1_clean.png")
 
 
 def depth_channels(t: ViewTruth) -> dict[str, np.ndarray]:
@@ -52,7 +55,8 @@ def write_sample_files(folder: Path, spec: SceneSpec, rig: StereoRig,
                        images: tuple[np.ndarray, np.ndarray],
                        truths: tuple[ViewTruth, ViewTruth],
                        linear: tuple[np.ndarray, np.ndarray] | None = None,
-                       flow: np.ndarray | None = None, base_dir: Path | None = None) -> None:
+                       flow: np.ndarray | None = None, base_dir: Path | None = None,
+                       clean: tuple[np.ndarray, np.ndarray] | None = None) -> None:
     """Write every file of one sample into an existing, empty ``folder``.
 
     Args:
@@ -65,9 +69,12 @@ def write_sample_files(folder: Path, spec: SceneSpec, rig: StereoRig,
         flow: optional (H, W, 3) float32 left-to-right correspondence (dx, dy, valid)
             under the true geometry, for ``flow0.pfm`` (miscalibrated rigs only).
         base_dir: where the scene's relative image texture paths are resolved.
+        clean: optional (H, W, 3) uint8 sRGB clean pass per view for :data:`CLEAN_FILES`.
     """
     for view in (0, 1):
         write_png_rgb(folder / f"im{view}.png", images[view])
+        if clean is not None:
+            write_png_rgb(folder / CLEAN_FILES[view], clean[view])
         if linear is not None:
             write_exr(folder / f"im{view}.exr", {c: linear[view][..., k]
                                                   for k, c in enumerate("RGB")})

@@ -22,7 +22,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from render.api import render_file
 
     stats = render_file(args.scene, args.out, spp=args.spp, overwrite=args.force,
-                        linear_exr=args.linear_exr, backend=args.backend)
+                        linear_exr=args.linear_exr, backend=args.backend,
+                        clean_pass=args.clean_pass)
     total = stats.build_s + stats.images_s + stats.truth_s + stats.write_s
     print(f"wrote {args.out} ({stats.variant}: {total:.2f} s, images {stats.images_s:.2f} s, "
           f"ground truth {stats.truth_s:.2f} s)")
@@ -148,6 +149,9 @@ def _cmd_export(args: argparse.Namespace) -> int:
     count = export_dataset(args.dataset, args.layout, args.out, args.test_fraction,
                            args.shard_size)
     print(f"wrote {args.out}: {count} samples in the {args.layout} layout")
+    if args.layout == "sceneflow" and count and not (Path(args.out) / "frames_cleanpass").is_dir():
+        print("note: no frames_cleanpass (the samples kept no clean pass: generate with "
+              "sensor: {clean_pass: true}); read the final pass (pass_name='final')")
     return 0
 
 
@@ -208,6 +212,17 @@ def _cmd_stats(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_fit_camera(args: argparse.Namespace) -> int:
+    from train.evaluate import parse_real
+    from train.fit_camera import fit_camera, write_camera
+
+    folder, fmt = parse_real(args.real)
+    camera = fit_camera(folder, fmt, args.limit, log=print)
+    write_camera(camera, args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
 def _cmd_doctor(args: argparse.Namespace) -> int:
     from render.doctor import doctor_report
 
@@ -238,6 +253,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--spp", type=_positive_int, help="samples per pixel (overrides the scene)")
     p.add_argument("--force", action="store_true", help="replace an existing output folder")
     p.add_argument("--linear-exr", action="store_true", help="also write linear im*.exr")
+    p.add_argument("--clean-pass", action="store_true",
+                   help="also write im*_clean.png (before sensor noise, vignetting, JPEG)")
     p.add_argument("--backend", choices=BACKENDS, default=BACKENDS[0],
                    help="image renderer (ground truth always from the exact ray caster)")
     p.set_defaults(func=_cmd_render)
@@ -354,6 +371,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="leave out the built-in Middlebury Motorcycle reference")
     p.set_defaults(func=_cmd_stats)
 
+    p = sub.add_parser("fit-camera", help="fit the rig and sensor model to real pairs: a "
+                       "camera.yaml for the family configs' camera key (docs/realism.md)")
+    p.add_argument("--real", required=True, metavar="DIR[:FORMAT]",
+                   help="real pairs (MiddEval3, KITTI 2012/2015, ETH3D, SceneFlow, ours; "
+                   "FORMAT guessed when omitted)")
+    p.add_argument("--out", type=Path, required=True, help="camera YAML to write")
+    p.add_argument("--limit", type=_positive_int, help="use the first N pairs only")
+    p.set_defaults(func=_cmd_fit_camera)
+
     p = sub.add_parser("doctor", help="report libLLVM, Mitsuba variants, bpy and torch")
     p.set_defaults(func=_cmd_doctor)
     return parser
@@ -371,7 +397,7 @@ def _absolute_paths(args: argparse.Namespace) -> None:
 
 #: ``--out`` of the commands whose APIs do not check it themselves (render, generate,
 #: stress and export do): a file to write, or a folder that may exist and is written into.
-OUT_CHECKS = {"preview": "file", "train": "folder", "evaluate": "folder", "predict": "folder",
+OUT_CHECKS = {"preview": "file", "fit-camera": "file", "train": "folder", "evaluate": "folder", "predict": "folder",
               "demo": "folder"}
 
 

@@ -18,6 +18,9 @@ sizes of ``calib.json``; and two ground-truth QA measures:
   (``flow0.pfm``) is warped through its true correspondence (x + dx, y + dy) instead,
   on the pixels where that is valid.
 
+The clean pass (:data:`render.sample_folder.CLEAN_FILES`) is optional; a sample that has
+it has both views, each (H, W, 3) uint8 like ``im0.png``.
+
 Layer-2 files (:data:`render.truth.layers.LAYER_FILES`) are optional (samples rendered before
 layered ground truth have none); where a sample has them it must have all four, each
 the size of ``calib.json``, with weights in [0, 1], weights and valid pixels only on
@@ -36,6 +39,7 @@ from render.corpus.dataset import Dataset, sha256
 from render.io import read_exr, read_pfm, read_png
 from render.masks import Mask
 from render.rig import read_calib_json
+from render.sample_folder import CLEAN_FILES
 from render.truth.layers import LAYER_FILES, layer_files, read_second_layer
 from scenes.errors import SpecError
 from scenes.materials import MaterialClass
@@ -121,8 +125,12 @@ def check_contents(folder: Path, res: SampleCheck) -> SampleCheck:
     try:
         calib = read_calib_json(folder / "calib.json")
         size = (calib["height"], calib["width"])
+        clean = [name for name in CLEAN_FILES if (folder / name).is_file()]
+        if clean and len(clean) < len(CLEAN_FILES):
+            res.problems.append(f"clean pass incomplete: only {clean[0]}")
         for name, shape, dtype in (("im0.png", (*size, 3), np.uint8),
                                    ("im1.png", (*size, 3), np.uint8),
+                                   *((name, (*size, 3), np.uint8) for name in clean),
                                    ("masks0.png", size, np.uint16),
                                    ("masks1.png", size, np.uint16),
                                    ("disp0.pfm", size, np.float32),

@@ -94,6 +94,7 @@ def build_spec(job: Job):
 
 def render_job(root: str, job: Job, backend: str = "mitsuba") -> dict[str, Any]:
     """Render one job into its sample folder (worker side); returns the manifest entry.
+    A family job keeps the clean pass where its config says ``sensor: {clean_pass: true}``.
 
     Exceptions propagate to the driver, which retries or records the failure.
     """
@@ -105,7 +106,9 @@ def render_job(root: str, job: Job, backend: str = "mitsuba") -> dict[str, Any]:
         if os.environ.get(KILL_ENV) == str(job.index):
             os.kill(os.getpid(), signal.SIGKILL)
         t0 = time.perf_counter()
-        stats = render_sample(spec, ds.sample_dir(job.index), overwrite=True, backend=backend)
+        clean = job.kind == "family" and job.payload["config"].sensor.clean_pass
+        stats = render_sample(spec, ds.sample_dir(job.index), overwrite=True, backend=backend,
+                              clean_pass=clean)
         return ds.entry_for(job.index, {"seed": spec.render.seed, **extra, **job.extra,
                                         "render_s": round(time.perf_counter() - t0, 3)},
                             stats.files)

@@ -5,7 +5,12 @@ loaders of RAFT-Stereo, IGEV-Stereo and torchvision). Sample ``NNNNNN`` keeps it
 * ``sceneflow`` (FlyingThings3D; point a loader's ``FlyingThings3D`` root here):
   ``frames_finalpass/<split>/A/NNNNNN/{left,right}/0000.png`` and
   ``disparity/<split>/A/NNNNNN/{left,right}/0000.pfm`` (positive disparities, PFM, both
-  views). SceneFlow has no invalid-pixel value, so pixels without ground truth (mask bit
+  views). Samples that kept their clean pass (``im0_clean.png``, ``im1_clean.png``;
+  :data:`render.sample_folder.CLEAN_FILES`) also give
+  ``frames_cleanpass/<split>/A/NNNNNN/{left,right}/0000.png`` (the same file names), which
+  SceneFlow readers read by default (torchvision's ``SceneFlowStereo``); a corpus
+  exports with a clean pass when every sample has one, without when none has, and
+  refuses a mix. SceneFlow has no invalid-pixel value, so pixels without ground truth (mask bit
   VALID off: sky, ...) are ``inf`` in these PFMs; the loaders drop them (RAFT-Stereo and
   IGEV-Stereo keep ``|d| < 512``, torchvision's ``MakeValidDisparityMask`` ``0 < d <
   max``, ours keeps finite values). ``<split>`` is ``TRAIN``, or ``TEST`` for the held-out
@@ -56,6 +61,7 @@ from render.io import read_pfm, read_png, write_kitti_disparity, write_pfm
 from render.masks import Mask, has
 from render.names import LAYOUTS
 from render.paths import check_output_folder
+from render.sample_folder import CLEAN_FILES
 from render.truth.layers import layer_files, read_second_layer
 from scenes.errors import SpecError
 
@@ -98,12 +104,27 @@ def _write_pfm_inf(path: Path, view: tuple[np.ndarray, np.ndarray] | None) -> No
         write_pfm(path, np.where(view[1], view[0], np.float32(np.inf)))
 
 
-def _sceneflow(src: Path, out: Path, name: str, split: str) -> None:
+def has_clean_pass(samples: list[Path]) -> bool:
+    """Whether the sample folders ``samples`` all keep their clean pass (False when none
+    does); a mix raises :class:`SpecError`."""
+    kept = [all((src / name).is_file() for name in CLEAN_FILES) for src in samples]
+    if any(kept) and not all(kept):
+        missing = samples[kept.index(False)]
+        raise SpecError(f"{missing}: no clean pass ({', '.join(CLEAN_FILES)}) while "
+                        f"{sum(kept)} of {len(kept)} samples have one; export needs all or none")
+    return bool(kept) and all(kept)
+
+
+def _sceneflow(src: Path, out: Path, name: str, split: str, clean: bool) -> None:
     for side, k in (("left", 0), ("right", 1)):
         disp, valid, _ = _view(src, k)
-        frames = out / "frames_finalpass" / split / "A" / name / side
-        frames.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(src / f"im{k}.png", frames / "0000.png")
+        passes = {"frames_finalpass": f"im{k}.png"}
+        if clean:
+            passes["frames_cleanpass"] = CLEAN_FILES[k]
+        for folder, image in passes.items():
+            frames = out / folder / split / "A" / name / side
+            frames.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src / image, frames / "0000.png")
         _write_pfm_inf(out / "disparity" / split / "A" / name / side / "0000.pfm",
                        (disp, valid))
         _write_pfm_inf(out / "disparity_layer2" / split / "A" / name / side / "0000.pfm",
@@ -171,6 +192,7 @@ def export_dataset(root: Path, layout: str, out: Path,
         raise SpecError(f"{out}: output folder exists")
     finished = ds.finished()
     test = held_out(list(finished), test_fraction)
+    clean = layout == "sceneflow" and has_clean_pass([ds.sample_dir(i) for i in finished])
     tmp = out.with_name(f".{out.name}.tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     try:
@@ -180,7 +202,8 @@ def export_dataset(root: Path, layout: str, out: Path,
         for index, entry in sorted(finished.items()) if layout in PER_SAMPLE else ():
             src = ds.sample_dir(index)
             if layout == "sceneflow":
-                _sceneflow(src, tmp, entry["id"], "TEST" if index in test else "TRAIN")
+                _sceneflow(src, tmp, entry["id"], "TEST" if index in test else "TRAIN",
+                           clean)
             elif layout == "middlebury":
                 _middlebury(src, tmp, entry["id"])
             else:

@@ -5,6 +5,10 @@ each view's exact transmittance) -> metered exposure (render/imaging/exposure.py
 -> sensor model per view (render/imaging/sensor.py: white balance, vignetting, shot and read
 noise, sRGB, JPEG), its noise from ``default_rng([render.seed, view, 0x5E])``. Ground
 truth is only read (transmittance, sky mask), never changed.
+
+The clean pass, when asked for, is the same fogged radiance and the same exposure through
+:func:`render.imaging.sensor.clean_sensor` (no noise, vignetting or JPEG): it differs from
+the image only by the sensor's noise, vignetting and compression.
 """
 
 from __future__ import annotations
@@ -13,7 +17,7 @@ import numpy as np
 
 from render.imaging.exposure import pair_exposure
 from render.imaging.fog import airlight, composite_fog
-from render.imaging.sensor import apply_sensor
+from render.imaging.sensor import apply_sensor, clean_sensor
 from render.masks import Mask, has
 from render.rig import StereoRig
 from render.truth.views import ViewTruth
@@ -31,13 +35,20 @@ def fogged(spec: SceneSpec, linear: tuple[np.ndarray, np.ndarray],
 
 
 def develop(spec: SceneSpec, rig: StereoRig, linear: tuple[np.ndarray, np.ndarray],
-            truths: tuple[ViewTruth, ViewTruth]
-            ) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
-    """(uint8 sRGB images, linear radiance after fog) of both views, each (H, W, 3)."""
+            truths: tuple[ViewTruth, ViewTruth], clean_pass: bool = False
+            ) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray],
+                       tuple[np.ndarray, np.ndarray] | None]:
+    """(uint8 sRGB images, linear radiance after fog, uint8 sRGB clean pass or None
+    without ``clean_pass``) of both views, each (H, W, 3)."""
     linear = fogged(spec, linear, truths)
     exposure = pair_exposure(linear[0], spec.sensor)
     images = tuple(apply_sensor(linear[v], spec.sensor.view(v), rig.K(v),
                                 np.random.default_rng([spec.render.seed, v, 0x5E]),
                                 exposure[v])
                    for v in (0, 1))
-    return images, linear
+    clean = None
+    if clean_pass:  # deterministic: the generator is never drawn from
+        clean = tuple(apply_sensor(linear[v], clean_sensor(spec.sensor.view(v)), rig.K(v),
+                                   np.random.default_rng(0), exposure[v])
+                      for v in (0, 1))
+    return images, linear, clean

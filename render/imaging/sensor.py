@@ -7,6 +7,9 @@ white balance -> vignetting ((1 - v) + v cos^4 of the pixel's off-axis angle, fr
 (Gaussian, linear units) -> clip to [0, 1] -> sRGB encoding and 8-bit rounding ->
 optional JPEG round trip at ``jpeg_quality``. With the defaults the model is the
 identity before encoding.
+
+The clean pass (:func:`clean_sensor`) is the same chain without its noise, vignetting and
+compression: exposure, white balance, gain and sRGB encoding only.
 """
 
 from __future__ import annotations
@@ -18,6 +21,14 @@ from PIL import Image
 
 from scenes.colour import linear_to_srgb
 from scenes.spec import SensorSpec
+
+
+def clean_sensor(sensor: SensorSpec) -> SensorSpec:
+    """``sensor`` as the clean pass records: the same exposure, metering, white balance
+    and gain, without shot and read noise, vignetting or JPEG (the model is then
+    deterministic)."""
+    return sensor.model_copy(update={"full_well": 0.0, "read_noise": 0.0, "vignetting": 0.0,
+                                     "jpeg_quality": None})
 
 
 def vignetting_factor(k: np.ndarray, width: int, height: int, strength: float) -> np.ndarray:

@@ -28,6 +28,7 @@ from pydantic import (
     AfterValidator,
     Field,
     SerializerFunctionWrapHandler,
+    StrictBool,
     ValidationError,
     ValidationInfo,
     create_model,
@@ -211,9 +212,14 @@ class SensorRanges(Strict):
     either way; only its ``sensor`` block differs. ``on`` (default) is left out of the
     resolved config, so corpora made before the key existed resume unchanged. YAML reads
     a bare ``on`` / ``off`` as true / false; both spellings are accepted.
+
+    ``clean_pass: true`` also keeps each sample's clean pass (``im0_clean.png``,
+    ``im1_clean.png``: the same render before noise, vignetting and JPEG; docs/training-data.md);
+    ``false`` (default) is left out of the resolved config, as ``model: on`` is.
     """
 
     model: Literal["on", "off"] = "on"
+    clean_pass: StrictBool = False
     metering: Literal["auto", "off"] = "auto"
     key: _bounded(SensorSpec, "metering_key") = Field(
         default_factory=lambda: Range(low=0.12, high=0.22))
@@ -249,10 +255,12 @@ class SensorRanges(Strict):
         return {True: "on", False: "off"}.get(value, value) if isinstance(value, bool) else value
 
     @model_serializer(mode="wrap")
-    def _omit_model_on(self, handler: SerializerFunctionWrapHandler) -> dict:
+    def _omit_defaults(self, handler: SerializerFunctionWrapHandler) -> dict:
         data = handler(self)
         if self.model == "on":
             data.pop("model", None)
+        if not self.clean_pass:
+            data.pop("clean_pass", None)
         return data
 
 
