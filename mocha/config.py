@@ -82,6 +82,8 @@ class MoChaConfig:
             ``iters=None`` in training and evaluation mode (paper: 22 for training;
             32 iterations for its inference tables).
         motion_dim: channels of the motion encoder that feeds the 1/4 LSTM.
+        mask_dim: hidden channels of the convex-upsampling mask head (256: the
+            RAFT / IGEV-Stereo head MoCha-V2 inherits; the paper gives no width).
 
     REMP
         remp: ``"camera"`` (paper: reconstruction error with K0, K1, R, T; falls back to
@@ -121,6 +123,7 @@ class MoChaConfig:
     train_iters: int = 22
     valid_iters: int = 32
     motion_dim: int = 128
+    mask_dim: int = 256
 
     remp: RempMode = "camera"
     remp_dim: int = 32
@@ -163,7 +166,8 @@ class MoChaConfig:
         if self.tie_rtol < 0:
             raise ValueError(f"MoChaConfig.tie_rtol: {self.tie_rtol} must be >= 0")
         for name, low in (("train_iters", 1), ("valid_iters", 1), ("corr_levels", 1),
-                          ("corr_radius", 0), ("motion_dim", 2), ("remp_dim", 1)):
+                          ("corr_radius", 0), ("motion_dim", 2), ("mask_dim", 1),
+                          ("remp_dim", 1)):
             if getattr(self, name) < low:
                 raise ValueError(f"MoChaConfig.{name}: {getattr(self, name)} must be >= {low}")
 

@@ -59,7 +59,7 @@ class MoChaV2(nn.Module):
         self.geometry = GeometryEncoding(self.volume.out_channels, cfg.volume_dims,
                                          cfg.feature_dims)
         corr_ch = cfg.corr_levels * (2 * cfg.corr_radius + 1) * (cfg.volume_dims[0] + 1)
-        self.update = UpdateOperator(cfg.hidden_dims, corr_ch, cfg.motion_dim)
+        self.update = UpdateOperator(cfg.hidden_dims, corr_ch, cfg.motion_dim, cfg.mask_dim)
         self.remp = (REMP(cfg.remp_dim, cfg.max_disp, cfg.remp == "camera", cfg.lfe_pool,
                           cfg.lfe_kernel)
                      if cfg.remp != "off" else None)

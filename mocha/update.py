@@ -97,7 +97,8 @@ class UpdateOperator(nn.Module):
 
     Args:
         hidden_dims: hidden channels at 1/4, 1/8, 1/16. corr_ch: lookup channels.
-        motion_dim: motion feature channels. factor: upsampling factor (4).
+        motion_dim: motion feature channels. mask_dim: hidden channels of the
+        convex-upsampling mask head. factor: upsampling factor (4).
 
     ``forward(state, biases, corr, disp)``: ``state`` is ``[(h, C)]`` for 1/4, 1/8,
     1/16; ``biases`` from :class:`ContextGates`; ``corr`` ``(B, corr_ch, H, W)`` and
@@ -106,7 +107,7 @@ class UpdateOperator(nn.Module):
     """
 
     def __init__(self, hidden_dims: tuple[int, ...], corr_ch: int, motion_dim: int,
-                 factor: int = 4):
+                 mask_dim: int = 256, factor: int = 4):
         super().__init__()
         h4, h8, h16 = hidden_dims
         self.motion = MotionEncoder(corr_ch, motion_dim)
@@ -115,8 +116,8 @@ class UpdateOperator(nn.Module):
         self.lstm4 = ConvLSTMCell(h4, motion_dim + h8)
         self.head = nn.Conv2d(h4, 1, 3, 1, 1)
         self.mask = nn.Sequential(
-            nn.Conv2d(h4, 256, 3, 1, 1), nn.ReLU(inplace=True),
-            nn.Conv2d(256, 9 * factor**2, 1),
+            nn.Conv2d(h4, mask_dim, 3, 1, 1), nn.ReLU(inplace=True),
+            nn.Conv2d(mask_dim, 9 * factor**2, 1),
         )
         self.factor = factor
 

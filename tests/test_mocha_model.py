@@ -112,7 +112,7 @@ def test_remp_modes_use_calibration_only_in_camera_mode():
 
 @pytest.mark.parametrize("changes", [
     {"motif": "none"}, {"cc_conv": "volume"}, {"combine": "group"},
-    {"motif_norm": "nodes"}, {"lfe_pool": "local"},
+    {"motif_norm": "nodes"}, {"lfe_pool": "local"}, {"mask_dim": 8},
 ])
 def test_ablations_and_options_run(changes):
     model = tiny(**changes)
@@ -124,6 +124,8 @@ def test_ablations_and_options_run(changes):
         assert model.volume.mcg is None and model.volume.out_channels == TINY.groups
     if changes == {"combine": "group"}:
         assert model.volume.out_channels == TINY.groups
+    if changes == {"mask_dim": 8}:  # the convex-upsampling head's hidden width
+        assert model.update.mask[0].out_channels == 8 == model.update.mask[2].in_channels
 
 
 def test_loss_decreases_on_a_fixed_pair():
@@ -366,6 +368,8 @@ def test_bad_inputs_raise_clear_errors():
         MoChaConfig(feature_dims=(20, 16, 16, 16))
     with pytest.raises(ValueError, match="max_disp"):
         MoChaConfig(max_disp=100)
+    with pytest.raises(ValueError, match="mask_dim: 0 must be >= 1"):
+        MoChaConfig(mask_dim=0)
     with pytest.raises(ValueError, match=r"unknown field.*depth"):
         MoChaConfig.from_dict({"depth": 3})
 
