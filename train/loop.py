@@ -14,6 +14,8 @@ from __future__ import annotations
 import hashlib
 import json
 import time
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
@@ -121,6 +123,147 @@ def initial_model(cfg: TrainConfig) -> MoChaV2:
     return MoChaV2(cfg.mocha())
 
 
+@dataclass
+class Optimisation:
+    """What a training step updates besides the weights, and what a checkpoint restores.
+
+    ``params``: the trainable parameters; AdamW over them with the OneCycle schedule;
+    the gradient scaler (active under fp16 autocast only); ``amp_dtype``: the autocast
+    dtype (``None``: float32; autocast runs only on CUDA).
+    """
+
+    params: list[torch.nn.Parameter]
+    opt: torch.optim.AdamW
+    sched: torch.optim.lr_scheduler.OneCycleLR
+    scaler: torch.amp.GradScaler
+    amp_dtype: torch.dtype | None
+
+    @classmethod
+    def of(cls, model: MoChaV2, cfg: TrainConfig, device: torch.device) -> Optimisation:
+        params = [p for p in model.parameters() if p.requires_grad]
+        opt = torch.optim.AdamW(params, lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay)
+        cuda = device.type == "cuda"
+        amp_dtype = {"bf16": torch.bfloat16, "fp16": torch.float16}.get(cfg.amp) if cuda else None
+        scaler = torch.amp.GradScaler("cuda", enabled=amp_dtype is torch.float16)
+        return cls(params, opt, one_cycle(opt, cfg), scaler, amp_dtype)
+
+    def resume(self, path: Path, model: MoChaV2, device: torch.device) -> int:
+        """Restore model, optimiser, schedule, scaler and RNG states from checkpoint
+        ``path``; returns its step."""
+        state = checkpoint.load(path, map_location=device)
+        model.load_state_dict(state["model"])
+        self.opt.load_state_dict(state["optimizer"])
+        self.sched.load_state_dict(state["scheduler"])
+        self.scaler.load_state_dict(state["scaler"])
+        checkpoint.set_rng_states(state["rng"])
+        return state["step"]
+
+    def save(self, path: Path, step: int, model: MoChaV2, cfg: TrainConfig) -> None:
+        checkpoint.save(path, step, model, self.opt, self.sched, self.scaler,
+                        cfg.model_dump(mode="json"))
+
+    def step(self, net: torch.nn.Module, batch: dict, grad_clip: float) -> tuple[float, float]:
+        """One optimisation step on a batch (on the model's device); returns the loss
+        (Eq. 11) and the end-point error of the last prediction on the valid pixels
+        (NaN without any)."""
+        device = batch["left"].device
+        with torch.autocast(device.type, dtype=self.amp_dtype,
+                            enabled=self.amp_dtype is not None):
+            d0, preds = net(batch["left"], batch["right"], calib=batch["calib"])
+        loss = disparity_loss(d0.float(), [p.float() for p in preds], batch["disparity"],
+                              batch["valid"])
+        self.opt.zero_grad(set_to_none=True)
+        self.scaler.scale(loss).backward()
+        self.scaler.unscale_(self.opt)
+        torch.nn.utils.clip_grad_norm_(self.params, grad_clip)
+        self.scaler.step(self.opt)
+        self.scaler.update()
+        self.sched.step()
+        valid = batch["valid"]
+        epe = ((preds[-1].detach() - batch["disparity"]).abs()[valid].mean().item()
+               if valid.any() else float("nan"))
+        return loss.item(), epe
+
+
+def batches_per_epoch(data: Mixture | ShardStream, cfg: TrainConfig,
+                      ctx: distributed.Context) -> int:
+    """Batches of one rank in one epoch (a stream is told its rank and workers first);
+    none raises :class:`SpecError`."""
+    if isinstance(data, ShardStream):
+        data.configure(ctx.rank, ctx.world, cfg.workers, cfg.optim.batch_size)
+        per_epoch = data.batches_per_epoch()
+    else:
+        per_epoch = len(_sampler(data, cfg, ctx)) // cfg.optim.batch_size
+    if per_epoch < 1:
+        raise SpecError(f"data: {len(data)} samples give no batch of {cfg.optim.batch_size} "
+                        f"per rank ({ctx.world} ranks)")
+    return per_epoch
+
+
+def _sampler(data: Mixture, cfg: TrainConfig, ctx: distributed.Context) -> DistributedSampler:
+    return DistributedSampler(data, num_replicas=ctx.world, rank=ctx.rank, shuffle=True,
+                              seed=cfg.seed, drop_last=True)
+
+
+def batches_from(data: Mixture | ShardStream, cfg: TrainConfig, ctx: distributed.Context,
+                 per_epoch: int, step: int) -> Iterator[dict]:
+    """This rank's batches from ``step`` on, epoch after epoch (without end): epoch
+    ``step // per_epoch``, skipping the batches of that epoch already trained."""
+    sampler = None if isinstance(data, ShardStream) else _sampler(data, cfg, ctx)
+    while True:
+        epoch = step // per_epoch
+        data.set_epoch(epoch)
+        skip = step - epoch * per_epoch
+        if sampler is None:
+            loader = data.epoch_loader(epoch, skip, collate)
+        else:
+            loader = DataLoader(data, batch_sampler=_batches(sampler, epoch,
+                                                             cfg.optim.batch_size, skip),
+                                collate_fn=collate, num_workers=cfg.workers)
+        for batch in loader:
+            step += 1
+            yield batch
+
+
+class RunLog:
+    """What rank 0 shows and keeps of a run: the progress bar, a ``metrics.jsonl`` row
+    and TensorBoard scalars every ``log_every`` steps (and at the last). On other
+    ranks it does nothing. A context manager (the bar and the writer close on exit)."""
+
+    KEYS = ("loss", "epe", "lr", "samples_per_s")
+
+    def __init__(self, run_dir: Path, cfg: TrainConfig, main: bool, step: int):
+        self.run_dir, self.every, self.main = run_dir, cfg.log_every, main
+        self.writer = SummaryWriter(str(run_dir / "tensorboard")) if main else None
+        self.bar = Progress(TextColumn("train"), BarColumn(), MofNCompleteColumn(),
+                            TextColumn("{task.fields[info]}"), transient=True,
+                            disable=not main)
+        self.task = self.bar.add_task("train", total=cfg.optim.steps, completed=step, info="")
+
+    def __enter__(self) -> RunLog:
+        self.bar.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.bar.__exit__(*exc)
+        if self.writer is not None:
+            self.writer.close()
+
+    def step(self, step: int, last: bool, loss: float, epe: float, lr: float,
+             rate: float) -> None:
+        """Report step ``step`` (``last``: the run's final step)."""
+        if not self.main:
+            return
+        self.bar.update(self.task, completed=step,
+                        info=f"loss {loss:.3f} EPE {epe:.2f} {rate:.2f} samples/s")
+        if step % self.every == 0 or last:
+            row = {"step": step, "loss": loss, "epe": epe, "lr": lr, "samples_per_s": rate}
+            with open(self.run_dir / "metrics.jsonl", "a") as f:
+                f.write(json.dumps(row) + "\n")
+            for key in self.KEYS:
+                self.writer.add_scalar(f"train/{key}", row[key], step)
+
+
 def train(cfg: TrainConfig, run_dir: Path, resume: bool = True,
           stop_at: int | None = None) -> dict:
     """Train (or resume) into ``run_dir``; returns the final step and parameter digest.
@@ -135,12 +278,7 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = True,
         (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg.model_dump(mode="json")))
     model = initial_model(cfg).to(ctx.device)
     net = DistributedDataParallel(model) if ctx.world > 1 else model
-    params = [p for p in model.parameters() if p.requires_grad]
-    opt = torch.optim.AdamW(params, lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay)
-    sched = one_cycle(opt, cfg)
-    cuda = ctx.device.type == "cuda"
-    amp_dtype = {"bf16": torch.bfloat16, "fp16": torch.float16}.get(cfg.amp) if cuda else None
-    scaler = torch.amp.GradScaler("cuda", enabled=amp_dtype is torch.float16)
+    optim = Optimisation.of(model, cfg, ctx.device)
 
     step = 0
     last = run_dir / "checkpoints" / "last.pt"
@@ -149,83 +287,27 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = True,
     if ctx.main:
         drop_stale_temporaries(last.parent)  # a checkpoint a killed run was writing
     if resume and last.exists():
-        state = checkpoint.load(last, map_location=ctx.device)
-        model.load_state_dict(state["model"])
-        opt.load_state_dict(state["optimizer"])
-        sched.load_state_dict(state["scheduler"])
-        scaler.load_state_dict(state["scaler"])
-        checkpoint.set_rng_states(state["rng"])
-        step = state["step"]
+        step = optim.resume(last, model, ctx.device)
 
     data = training_set(cfg)
-    stream = isinstance(data, ShardStream)
-    if stream:
-        data.configure(ctx.rank, ctx.world, cfg.workers, cfg.optim.batch_size)
-        per_epoch = data.batches_per_epoch()
-    else:
-        sampler = DistributedSampler(data, num_replicas=ctx.world, rank=ctx.rank,
-                                     shuffle=True, seed=cfg.seed, drop_last=True)
-        per_epoch = len(sampler) // cfg.optim.batch_size
-    if per_epoch < 1:
-        raise SpecError(f"data: {len(data)} samples give no batch of {cfg.optim.batch_size} "
-                        f"per rank ({ctx.world} ranks)")
-    writer = SummaryWriter(str(run_dir / "tensorboard")) if ctx.main else None
+    per_epoch = batches_per_epoch(data, cfg, ctx)
     end = min(cfg.optim.steps, stop_at or cfg.optim.steps)
-    columns = (TextColumn("train"), BarColumn(), MofNCompleteColumn(),
-               TextColumn("{task.fields[info]}"))
     net.train()
-    with Progress(*columns, transient=True, disable=not ctx.main) as bar:
-        task = bar.add_task("train", total=cfg.optim.steps, completed=step, info="")
+    with RunLog(run_dir, cfg, ctx.main, step) as log:
+        batches = batches_from(data, cfg, ctx, per_epoch, step)
         while step < end:
-            epoch = step // per_epoch
-            data.set_epoch(epoch)
-            if stream:
-                loader = data.epoch_loader(epoch, step - epoch * per_epoch, collate)
-            else:
-                loader = DataLoader(data, batch_sampler=_batches(sampler, epoch,
-                                                                 cfg.optim.batch_size,
-                                                                 step - epoch * per_epoch),
-                                    collate_fn=collate, num_workers=cfg.workers)
-            for batch in loader:
-                t0 = time.perf_counter()
-                b = _to(batch, ctx.device)
-                with torch.autocast(ctx.device.type, dtype=amp_dtype,
-                                    enabled=amp_dtype is not None):
-                    d0, preds = net(b["left"], b["right"], calib=b["calib"])
-                loss = disparity_loss(d0.float(), [p.float() for p in preds], b["disparity"],
-                                      b["valid"])
-                opt.zero_grad(set_to_none=True)
-                scaler.scale(loss).backward()
-                scaler.unscale_(opt)
-                torch.nn.utils.clip_grad_norm_(params, cfg.optim.grad_clip)
-                scaler.step(opt)
-                scaler.update()
-                sched.step()
-                step += 1
-                valid = b["valid"]
-                epe = ((preds[-1].detach() - b["disparity"]).abs()[valid].mean().item()
-                       if valid.any() else float("nan"))
-                rate = cfg.optim.batch_size * ctx.world / (time.perf_counter() - t0)
-                if ctx.main:
-                    bar.update(task, completed=step,
-                               info=f"loss {loss.item():.3f} EPE {epe:.2f} {rate:.2f} samples/s")
-                    if step % cfg.log_every == 0 or step == end:
-                        row = {"step": step, "loss": loss.item(), "epe": epe,
-                               "lr": sched.get_last_lr()[0], "samples_per_s": rate}
-                        with open(run_dir / "metrics.jsonl", "a") as f:
-                            f.write(json.dumps(row) + "\n")
-                        for key in ("loss", "epe", "lr", "samples_per_s"):
-                            writer.add_scalar(f"train/{key}", row[key], step)
-                    if step % cfg.ckpt_every == 0 or step == end:
-                        checkpoint.save(last, step, model, opt, sched, scaler,
-                                        cfg.model_dump(mode="json"))
-                if step >= end:
-                    break
+            batch = next(batches)
+            t0 = time.perf_counter()  # the step's rate leaves the loading out
+            loss, epe = optim.step(net, _to(batch, ctx.device), cfg.optim.grad_clip)
+            step += 1
+            rate = cfg.optim.batch_size * ctx.world / (time.perf_counter() - t0)
+            log.step(step, step == end, loss, epe, optim.sched.get_last_lr()[0], rate)
+            if ctx.main and (step % cfg.ckpt_every == 0 or step == end):
+                optim.save(last, step, model, cfg)
+        batches.close()  # ends the epoch's loader (and its worker processes)
     digest = parameter_digest(model)
     (run_dir / "ranks").mkdir(parents=True, exist_ok=True)
     (run_dir / "ranks" / f"rank{ctx.rank}.json").write_text(
         json.dumps({"step": step, "parameters_sha256": digest}) + "\n")
-    if writer is not None:
-        writer.close()
     distributed.teardown()
     return {"step": step, "parameters_sha256": digest}
