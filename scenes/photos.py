@@ -23,7 +23,6 @@ from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageOps, UnidentifiedImageError
-from scipy import ndimage
 
 from scenes.colour import srgb_to_linear
 from scenes.errors import SpecError
@@ -107,10 +106,13 @@ def photo_image(tex: ImageTexture, base: np.ndarray, base_dir: Path | None,
 
     One copy of the photo spans ``tex.scale`` in u and ``tex.scale * H / W`` in v, turned
     by ``tex.rotation`` degrees about UV (0.5, 0.5) and repeated; photo row 0 lies towards
-    v = 0. Where a texel covers more than one photo pixel the photo is first reduced with
-    anti-aliasing (``skimage.transform.resize``); sampling is bilinear with wrap-around.
+    v = 0. Where a texel covers more than one photo pixel the photo is first reduced by
+    area averaging (OpenCV ``INTER_AREA``); sampling is bilinear with wrap-around (OpenCV
+    ``remap``, float32, weights to 1/32 of a photo pixel), about ten times faster than
+    scikit-image's resize and SciPy's ``map_coordinates`` (issue 25: photos on most
+    surfaces of a sample).
     """
-    from skimage.transform import resize
+    import cv2
 
     photo = read_photo(resolve_path(tex.path, base_dir), field, tex.sha256)
     res = tex.resolution
@@ -118,18 +120,19 @@ def photo_image(tex: ImageTexture, base: np.ndarray, base_dir: Path | None,
     texels = tex.scale * res  # texels across one copy of the photo
     if texels < w:
         k = texels / w
-        photo = resize(photo, (max(1, round(h * k)), max(1, round(w * k)), 3),
-                       order=1, anti_aliasing=True, mode="wrap")
+        photo = cv2.resize(photo, (max(1, round(w * k)), max(1, round(h * k))),
+                           interpolation=cv2.INTER_AREA)
         h, w = photo.shape[:2]
     c = (np.arange(res) + 0.5) / res - 0.5
     du, dv = np.meshgrid(c, c)
     a = np.radians(tex.rotation)
     pu, pv = np.cos(a) * du + np.sin(a) * dv, np.cos(a) * dv - np.sin(a) * du
-    cols = (pu / tex.scale + 0.5) * w - 0.5
-    rows = pv / tex.scale * w + h / 2 - 0.5
-    img = np.stack([ndimage.map_coordinates(photo[..., k], [rows, cols], order=1,
-                                            mode="grid-wrap") for k in range(3)])
-    return img * base[:, None, None]
+    # photo pixel coordinates, wrapped into one period (remap's maps must stay small)
+    cols = np.mod((pu / tex.scale + 0.5) * w - 0.5, w).astype(np.float32)
+    rows = np.mod(pv / tex.scale * w + h / 2 - 0.5, h).astype(np.float32)
+    img = cv2.remap(photo.astype(np.float32), cols, rows, cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_WRAP)
+    return img.transpose(2, 0, 1) * base[:, None, None]
 
 
 @functools.lru_cache(maxsize=8)

@@ -150,8 +150,11 @@ def test_sensor_parameters_are_saved_and_applied(tmp_path):
     a0, b0, a1, b1 = (read_png(tmp_path / d / f).astype(float)
                       for d, f in (("clean", "im0.png"), ("noisy", "im0.png"),
                                    ("clean", "im1.png"), ("noisy", "im1.png")))
-    # Same path-traced radiance (same seed): the left difference is the sensor noise.
-    assert np.abs(b0 - a0).std() > 3.0 and abs((b0 - a0).mean()) < 3.0
+    # Same path-traced radiance (same seed): the left difference is the sensor noise,
+    # zero-mean in linear units (sRGB's curve biases the mean of so strong a noise).
+    lin0 = srgb_to_linear(a0 / 255)
+    assert np.abs(b0 - a0).std() > 3.0
+    assert abs((srgb_to_linear(b0 / 255) - lin0).mean()) < 0.02 * lin0.mean()
     h, w = a1.shape[:2]
     centre = (slice(h // 3, 2 * h // 3), slice(w // 3, 2 * w // 3))
     corner = (slice(0, h // 6), slice(0, w // 6))

@@ -22,3 +22,8 @@ flying: {objects: [12, 30], size: [0.06, 1.0], depth: log, outside: 0.15,
 # right camera off its calibration in a share of samples (docs/mis-rectification.md)
 miscalibration: {probability: 0.2, roll: [-0.1, 0.1], pitch: [-0.15, 0.15], yaw: [-0.1, 0.1],
                  focal_scale: [-0.003, 0.003], cy_offset: [-1.0, 1.0]}
+
+# scikit-image's photographs on 90 % of the textured diffuse and glossy surfaces (none
+# twice in a sample; their own random stream, so geometry and lights are as without):
+# texture down to the pixel that procedural patterns lack (docs/realism.md, issue 25)
+textures: {pool: "builtin:scikit-image", probability: 0.9}
