@@ -212,6 +212,17 @@ def _cmd_stats(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_fit_camera(args: argparse.Namespace) -> int:
+    from train.evaluate import parse_real
+    from train.fit_camera import fit_camera, write_camera
+
+    folder, fmt = parse_real(args.real)
+    camera = fit_camera(folder, fmt, args.limit, log=print)
+    write_camera(camera, args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
 def _cmd_doctor(args: argparse.Namespace) -> int:
     from render.doctor import doctor_report
 
@@ -360,6 +371,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="leave out the built-in Middlebury Motorcycle reference")
     p.set_defaults(func=_cmd_stats)
 
+    p = sub.add_parser("fit-camera", help="fit the rig and sensor model to real pairs: a "
+                       "camera.yaml for the family configs' camera key (docs/realism.md)")
+    p.add_argument("--real", required=True, metavar="DIR[:FORMAT]",
+                   help="real pairs (MiddEval3, KITTI 2012/2015, ETH3D, SceneFlow, ours; "
+                   "FORMAT guessed when omitted)")
+    p.add_argument("--out", type=Path, required=True, help="camera YAML to write")
+    p.add_argument("--limit", type=_positive_int, help="use the first N pairs only")
+    p.set_defaults(func=_cmd_fit_camera)
+
     p = sub.add_parser("doctor", help="report libLLVM, Mitsuba variants, bpy and torch")
     p.set_defaults(func=_cmd_doctor)
     return parser
@@ -377,8 +397,8 @@ def _absolute_paths(args: argparse.Namespace) -> None:
 
 #: ``--out`` of the commands whose APIs do not check it themselves (render, generate,
 #: stress and export do): a file to write, or a folder that may exist and is written into.
-OUT_CHECKS = {"preview": "file", "train": "folder", "evaluate": "folder", "predict": "folder",
-              "demo": "folder"}
+OUT_CHECKS = {"preview": "file", "fit-camera": "file", "train": "folder", "evaluate": "folder",
+              "predict": "folder", "demo": "folder"}
 
 
 def check_out(args: argparse.Namespace) -> None:

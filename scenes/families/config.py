@@ -522,11 +522,21 @@ class EnvironmentDraw(Strict):
         return value
 
 
+class CameraSource(Strict):
+    """``camera`` of a resolved family config: the camera file (``mocha-synth
+    fit-camera``, scenes/families/camera.py) whose ``rig`` and ``sensor`` it holds, and
+    that file's SHA-256."""
+
+    file: str = Field(min_length=1)
+    sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
+
+
 class FamilyConfig(OmitsNone):
     """One family's sampling ranges (see docs/scenes.md). ``miscalibration``,
     ``textures`` and ``environments`` (optional, left out of the resolved config when
     absent) sample miscalibrated rigs, photographs from a texture pool and HDR
-    environment maps."""
+    environment maps; ``camera`` (likewise) records the fitted camera whose ``rig`` and
+    ``sensor`` replaced the family's (scenes/families/camera.py)."""
 
     family: Literal["flying", "street", "indoor"]
     rig: RigRanges = Field(default_factory=RigRanges)
@@ -544,7 +554,8 @@ class FamilyConfig(OmitsNone):
     miscalibration: MiscalibrationRanges | None = None
     textures: TexturePool | None = None
     environments: EnvironmentDraw | None = None
-    OMIT_NONE = ("miscalibration", "textures", "environments")
+    camera: CameraSource | None = None
+    OMIT_NONE = ("miscalibration", "textures", "environments", "camera")
 
     @model_validator(mode="after")
     def _reachable_depths(self) -> FamilyConfig:
@@ -635,9 +646,11 @@ def smallest_flying_object(cfg: FamilyConfig) -> float:
 
 def load_family_config(path: Path | str) -> FamilyConfig:
     """Read and validate a family YAML file (errors name the file and key); relative
-    paths in it (``textures.pool``) are taken from the file's folder."""
+    paths in it (``textures.pool``, ``camera``) are taken from the file's folder."""
+    from scenes.families.camera import with_camera
+
     path = Path(path)
-    data = read_structured(path)
+    data = with_camera(read_structured(path), path)
     try:
         return FamilyConfig.model_validate(data, context={"base_dir": path.parent.resolve()})
     except ValidationError as exc:

@@ -1,0 +1,93 @@
+"""Fitted cameras (``camera.yaml``, written by ``mocha-synth fit-camera``) and their use
+in family configs (``camera: camera.yaml``; docs/realism.md, "Fitting your camera").
+
+A camera file holds a family config's ``rig``, ``sensor`` and (optional)
+``miscalibration`` blocks (the same typed models, validated as strictly), the
+``disparity`` range the real pairs showed (pixels), and a ``fit`` record of what the fit
+measured. A family config that names one gets its ``rig`` and ``sensor`` (and
+``miscalibration``, where the camera has one) replaced by the camera's; everything else
+is the family's own, its ``disparity`` included unless it says ``disparity: camera``.
+The resolved config keeps ``camera: {file, sha256}``, so ``dataset.json`` says which
+camera made the corpus.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Annotated
+
+from pydantic import Field, ValidationError
+
+from scenes.errors import SpecError
+from scenes.families.config import MiscalibrationRanges, Range, RigRanges, SensorRanges
+from scenes.spec import Strict, format_validation_error, read_structured, resolve_path
+
+#: The statistics (``train.stats`` keys) the fit scores and records.
+Columns = dict[str, float]
+
+
+class CameraFit(Strict):
+    """What the fit measured on the real pairs (informational; docs/realism.md).
+
+    ``source`` / ``format`` / ``pairs``: the real data set. ``real``: its median of each
+    scored ``train.stats`` column; ``simulated``: the same columns of the sensor model
+    applied to the clean proxies at the fitted setting. ``lr_gain``: median linear
+    right / left level of matched pixels; ``colour_balance``: mean linear R, G, B over
+    the pairs relative to G; ``blockiness``: the 8x8 JPEG block-edge ratio (1 = none).
+    """
+
+    source: str
+    format: str
+    pairs: int = Field(ge=1)
+    real: Columns
+    simulated: Columns
+    lr_gain: float = Field(gt=0)
+    colour_balance: Annotated[list[float], Field(min_length=3, max_length=3)]
+    blockiness: float = Field(ge=0)
+
+
+class CameraFile(Strict):
+    """``camera.yaml``: a family's ``rig`` and ``sensor`` blocks for one real camera, and
+    optionally its ``miscalibration`` (the real rig's rectification error)."""
+
+    rig: RigRanges
+    disparity: Range
+    sensor: SensorRanges
+    miscalibration: MiscalibrationRanges | None = None
+    fit: CameraFit | None = None
+
+
+def load_camera(path: Path | str) -> CameraFile:
+    """Read and validate a camera file; errors name the file and the field."""
+    path = Path(path)
+    data = read_structured(path)
+    try:
+        return CameraFile.model_validate(data)
+    except ValidationError as exc:
+        raise SpecError(format_validation_error(exc, str(path))) from None
+
+
+def with_camera(data: dict, config: Path) -> dict:
+    """Family config ``data`` (read from file ``config``) with its ``camera`` applied:
+    ``rig`` and ``sensor`` replaced by the camera's, ``disparity: camera`` by the
+    camera's range, ``miscalibration`` by the camera's where it has one, ``camera`` by
+    :class:`~scenes.families.config.CameraSource`. A config without ``camera`` is
+    returned unchanged."""
+    if not isinstance(data, dict) or "camera" not in data:
+        return data
+    name = data["camera"]
+    if not isinstance(name, str) or not name:
+        raise SpecError(f"{config}: camera: a path to a camera file (mocha-synth fit-camera), "
+                        f"got {name!r}")
+    path = resolve_path(name, config.parent.resolve()).resolve()
+    camera = load_camera(path)
+    out = {**data, "rig": camera.rig.model_dump(mode="json"),
+           "sensor": camera.sensor.model_dump(mode="json"),
+           "camera": {"file": str(path),
+                      "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}}
+    if camera.miscalibration is not None:
+        out["miscalibration"] = camera.miscalibration.model_dump(mode="json")
+    if data.get("disparity") == "camera":
+        out["disparity"] = [camera.disparity.low, camera.disparity.high]
+    return out
