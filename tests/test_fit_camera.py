@@ -202,6 +202,9 @@ def test_family_camera_errors(tmp_path):
     cfg_file.write_text("family: flying\ncamera: 3\n")
     with pytest.raises(SpecError, match="camera: a path to a camera file"):
         load_family_config(cfg_file)
+    cfg_file.write_text("family: flying\ndisparity: camera\n")
+    with pytest.raises(SpecError, match="disparity: 'camera' needs a camera file"):
+        load_family_config(cfg_file)
 
 
 def cli(*args: str) -> subprocess.CompletedProcess:

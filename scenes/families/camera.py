@@ -73,8 +73,11 @@ def with_camera(data: dict, config: Path) -> dict:
     ``rig`` and ``sensor`` replaced by the camera's, ``disparity: camera`` by the
     camera's range, ``miscalibration`` by the camera's where it has one, ``camera`` by
     :class:`~scenes.families.config.CameraSource`. A config without ``camera`` is
-    returned unchanged."""
+    returned unchanged (``disparity: camera`` is then an error)."""
     if not isinstance(data, dict) or "camera" not in data:
+        if isinstance(data, dict) and data.get("disparity") == "camera":
+            raise SpecError(f"{config}: disparity: 'camera' needs a camera file "
+                            f"(camera: camera.yaml)")
         return data
     name = data["camera"]
     if not isinstance(name, str) or not name:
