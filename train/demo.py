@@ -57,15 +57,16 @@ def _corpora(out: Path, plan: Plan, log) -> dict[str, Path]:
         log(f"generating {n} {family} pairs")
         paths[family] = out / "data" / family
         generate(configs / f"{family}.yaml", paths[family], n, seed=1, spp=plan.spp,
-                 size=plan.size)
+                 size=plan.size, workers=plan.workers)
     log(f"generating {plan.val_count} held-out flying pairs")
     paths["val"] = out / "data" / "val"
     generate(configs / "flying.yaml", paths["val"], plan.val_count, seed=2, spp=plan.spp,
-             size=plan.size)
+             size=plan.size, workers=plan.workers)
     for suite in ("thin", "reflective"):
         log(f"rendering the {suite} stress suite")
         paths[suite] = out / "data" / f"stress_{suite}"
-        render_stress(suite, paths[suite], *plan.stress_size, spp=plan.spp)
+        render_stress(suite, paths[suite], *plan.stress_size, spp=plan.spp,
+                      workers=plan.workers)
     return paths
 
 

@@ -49,7 +49,7 @@ def focus_round(out: Path, plan, paths: dict[str, Path], ckpt: Path, before: dic
         log(f"generating {n} focused {family} pairs")
         focused[family] = out / "data" / f"focus_{family}"
         generate(configs / f"{family}.yaml", focused[family], n, seed=FOCUS_SEED,
-                 spp=plan.spp, size=plan.size, focus=metrics)
+                 spp=plan.spp, size=plan.size, focus=metrics, workers=plan.workers)
     sources = [{"format": "ours", "path": str(p), "weight": float(plan.train_counts[f])}
                for f in plan.train_counts for p in (paths[f], focused[f])]
     cfg = {**train_config(replace(plan, steps=plan.focus_steps, lr=FOCUS_LR), sources,
