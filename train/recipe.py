@@ -35,13 +35,13 @@ class Plan:
 #: paper's architecture with timm's tiny ``test_efficientnet`` backbone and small widths)
 #: trained for many cheap steps on mostly flying pairs; measured to learn on 2 cores.
 FULL = Plan(size=(160, 120), train_counts={"flying": 80, "street": 4, "indoor": 4},
-            val_count=6, spp=8, steps=1600, crop=(96, 160),
+            val_count=6, spp=8, steps=1400, crop=(96, 160),
             model={"backbone": "test_efficientnet", "train_iters": 3, "valid_iters": 3,
                    "max_disp": 64, "feature_dims": [48, 32, 32, 32],
                    "context_dims": [32, 32, 32], "hidden_dims": [32, 32, 32],
                    "volume_dims": [8, 8, 16, 16], "motion_dim": 32, "mask_dim": 64,
                    "remp_dim": 8},
-            stress_size=(160, 120), focus_steps=300, lr=5e-4, curve_points=8, workers=2)
+            stress_size=(160, 120), focus_steps=300, lr=5e-4, curve_points=7, workers=2)
 QUICK = Plan(size=(64, 48), train_counts={"flying": 4, "street": 1, "indoor": 1}, val_count=2,
              spp=4, steps=12, crop=(32, 64),
              model={"backbone": "test_efficientnet", "train_iters": 2, "valid_iters": 2,
