@@ -1,7 +1,8 @@
 """Stress suites: small fixed-seed scene sets that target one failure mode each.
 
-Each suite is a function ``(rig, seed) -> list[StressCase]``; ``SUITES`` maps names to
-them and ``all`` is their union. Every case is a complete scene (built as a validated
+Each suite is a function ``(rig, seed) -> list[StressCase]`` registered under its name by
+``@suite(name)`` where it is defined; ``SUITES`` maps names to them and ``all`` is their
+union. Every case is a complete scene (built as a validated
 ``SceneSpec`` and kept as its JSON-ready dict, the payload of a stress job) plus the
 suite parameters that go into its manifest line. Scenes live in the left camera frame
 (x right, y down, z forward); the camera stands 1.5 m above a ground plane.
@@ -46,6 +47,23 @@ class StressCase:
     name: str
     scene: dict
     params: dict = field(default_factory=dict)
+
+
+#: A suite's builder: ``(rig, seed) -> cases``.
+Suite = Callable[[RigSpec, int], list[StressCase]]
+_BUILDERS: dict[str, Suite] = {}
+
+
+def suite(name: str) -> Callable[[Suite], Suite]:
+    """Register the decorated builder as the stress suite ``name``, one of
+    :data:`scenes.suite_names.SUITE_NAMES` (the CLI's light list of choices)."""
+    if name not in SUITE_NAMES or name in _BUILDERS:
+        raise ValueError(f"stress suite {name!r}: not in SUITE_NAMES, or registered twice")
+
+    def register(builder: Suite) -> Suite:
+        _BUILDERS[name] = builder
+        return builder
+    return register
 
 
 def default_rig(width: int = 320, height: int = 240) -> RigSpec:
@@ -103,6 +121,7 @@ def _surroundings(rng: np.random.Generator, front: float = 12.0) -> list[ObjectS
                     front)
 
 
+@suite("reflective")
 def reflective(rig: RigSpec, seed: int) -> list[StressCase]:
     """A mirror turned towards one side, a polished metal ball and a car-paint box, in
     textured surroundings (so the mirror shows texture at another depth)."""
@@ -124,6 +143,7 @@ def reflective(rig: RigSpec, seed: int) -> list[StressCase]:
     return cases
 
 
+@suite("transparent")
 def transparent(rig: RigSpec, seed: int) -> list[StressCase]:
     """A glass ball, a window pane and a glass block, in textured surroundings."""
     cases = []
@@ -148,6 +168,7 @@ def wire_radius(width_px: float, depth: float, fx: float) -> float:
     return width_px * depth / fx / 2.0
 
 
+@suite("thin")
 def thin(rig: RigSpec, seed: int) -> list[StressCase]:
     """One sample per wire width: three nearly horizontal wires at WIRE_DEPTH."""
     cases = []
@@ -170,6 +191,7 @@ def thin(rig: RigSpec, seed: int) -> list[StressCase]:
     return cases
 
 
+@suite("textureless")
 def textureless(rig: RigSpec, seed: int) -> list[StressCase]:
     cases = []
     for k in range(2):
@@ -180,6 +202,7 @@ def textureless(rig: RigSpec, seed: int) -> list[StressCase]:
     return cases
 
 
+@suite("repetitive")
 def repetitive(rig: RigSpec, seed: int) -> list[StressCase]:
     cases = []
     for k, kind in enumerate(("tiles", "stripes", "checker")):
@@ -198,6 +221,7 @@ def _street_base(rng: np.random.Generator, ground=None) -> list[ObjectSpec]:
     return stage(rng, wall_depth=25.0, ground=ground) + boxes(rng, 5, depths=(4.0, 20.0))
 
 
+@suite("fog")
 def fog_sweep(rig: RigSpec, seed: int) -> list[StressCase]:
     """The same scene at increasing fog density (0 = clear reference)."""
     cases = []
@@ -209,6 +233,7 @@ def fog_sweep(rig: RigSpec, seed: int) -> list[StressCase]:
     return cases
 
 
+@suite("noise")
 def noise_sweep(rig: RigSpec, seed: int) -> list[StressCase]:
     """The same metered scene through ever noisier sensors (shot noise at
     :data:`NOISE_FULL_WELLS` electrons, read noise growing alike)."""
@@ -223,6 +248,7 @@ def noise_sweep(rig: RigSpec, seed: int) -> list[StressCase]:
     return cases
 
 
+@suite("exposure")
 def exposure_sweep(rig: RigSpec, seed: int) -> list[StressCase]:
     """The same metered scene deliberately under- and over-exposed
     (:data:`EXPOSURE_BIASES_EV`, applied after the highlight cap: clipping on purpose)."""
@@ -237,6 +263,7 @@ def exposure_sweep(rig: RigSpec, seed: int) -> list[StressCase]:
     return cases
 
 
+@suite("rain")
 def rain(rig: RigSpec, seed: int) -> list[StressCase]:
     cases = []
     for k in range(2):
@@ -253,6 +280,7 @@ def rain(rig: RigSpec, seed: int) -> list[StressCase]:
     return cases
 
 
+@suite("snow")
 def snow(rig: RigSpec, seed: int) -> list[StressCase]:
     cases = []
     for k in range(2):
@@ -262,6 +290,7 @@ def snow(rig: RigSpec, seed: int) -> list[StressCase]:
     return cases
 
 
+@suite("night")
 def night(rig: RigSpec, seed: int) -> list[StressCase]:
     cases = []
     for k in range(2):
@@ -278,10 +307,9 @@ def night(rig: RigSpec, seed: int) -> list[StressCase]:
     return cases
 
 
-#: Each suite of :data:`scenes.suite_names.SUITE_NAMES` (in that order) and its builder.
-SUITES: dict[str, Callable[[RigSpec, int], list[StressCase]]] = dict(zip(
-    SUITE_NAMES, (reflective, transparent, thin, textureless, repetitive, fog_sweep, rain,
-                  snow, night, noise_sweep, exposure_sweep), strict=True))
+#: Each suite of :data:`scenes.suite_names.SUITE_NAMES` and its builder, in that order
+#: (the job order of ``all``).
+SUITES: dict[str, Suite] = {name: _BUILDERS[name] for name in SUITE_NAMES}
 
 
 def suite_cases(name: str, rig: RigSpec, seed: int = 0) -> list[tuple[str, StressCase]]:

@@ -14,7 +14,8 @@ from render.io import read_exr, read_png
 from render.masks import Mask, has
 from render.pipeline import ground_truth
 from scenes.spec import SceneSpec
-from scenes.stress import SUITES, WIRE_WIDTHS_PX, default_rig, thin
+from scenes.stress import SUITES, WIRE_WIDTHS_PX, default_rig, suite, thin
+from scenes.suite_names import SUITE_NAMES
 
 
 @pytest.fixture(scope="module")
@@ -132,3 +133,14 @@ def test_thin_wire_width_in_the_mask_matches_the_request(case):
     requested = case.params["wire_width_px"]
     for w in widths:
         assert abs(w - requested) <= 0.5, (requested, widths)
+
+
+def test_suites_register_where_defined_in_the_order_of_the_cli_list():
+    """``SUITES`` holds every name of the CLI's light list, in its order (the job order of
+    ``all``), each bound to the builder that registered it; a builder under an unknown or
+    taken name is refused at import."""
+    assert tuple(SUITES) == SUITE_NAMES
+    assert SUITES["thin"] is thin and SUITES["fog"].__name__ == "fog_sweep"
+    for name in ("thin", "wavelet"):
+        with pytest.raises(ValueError, match=f"stress suite '{name}'"):
+            suite(name)
