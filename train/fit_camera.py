@@ -65,7 +65,7 @@ import yaml
 from scipy import ndimage, optimize
 
 from render.imaging.exposure import LUMA as LINEAR_LUMA
-from render.imaging.sensor import apply_sensor
+from render.imaging.sensor import apply_sensor, off_axis_cos4
 from scenes.colour import srgb_to_linear
 from scenes.errors import SpecError
 from scenes.families.camera import CameraFile
@@ -74,6 +74,7 @@ from train.evaluate import SGBMMethod, open_dataset
 from train.metrics import regions
 from train.stats import (
     gradient_statistics,
+    hwc_levels,
     noise_sigma,
     pair_statistics,
     photometric_residual,
@@ -95,11 +96,6 @@ RECTIFICATION_ERRORS_PX = np.round(np.arange(0.0, 2.001, 0.1), 1)
 FALLBACK_NOISE = (15000.0, 0.001)
 #: The gray level (linear) at which :func:`noise_at` states a noise level.
 MID_GREY = 0.18
-
-
-def _hwc(image) -> np.ndarray:
-    """``(3, H, W)`` tensor -> ``(H, W, 3)`` float64 levels 0..255."""
-    return image.permute(1, 2, 0).numpy().astype(np.float64)
 
 
 def srgb_slope(x: np.ndarray) -> np.ndarray:
@@ -159,13 +155,6 @@ def noise_shape(images: list[np.ndarray]) -> tuple[float, float]:
     return (1.0 / a if a > 0 else 0.0), float(np.sqrt(b))
 
 
-def cos4_map(k: np.ndarray, width: int, height: int) -> np.ndarray:
-    """(H, W) ``cos^4`` of the off-axis angle of each pixel centre for intrinsics ``k``."""
-    v, u = np.mgrid[0:height, 0:width] + 0.5
-    x, y = (u - k[0, 2]) / k[0, 0], (v - k[1, 2]) / k[1, 1]
-    return 1.0 / (1.0 + x * x + y * y) ** 2
-
-
 def radial_vignetting(views: list[tuple[np.ndarray, np.ndarray]], bins: int = 16) -> float:
     """Vignetting ``v`` in [0, 1] from the radial profiles of ``(image levels (H, W, 3),
     K (3, 3))`` views (module docstring; scene content biases it, so it is used only where
@@ -173,7 +162,7 @@ def radial_vignetting(views: list[tuple[np.ndarray, np.ndarray]], bins: int = 16
     profiles = []
     for img, k in views:
         y = srgb_to_linear(img / 255.0) @ LINEAR_LUMA
-        c4 = cos4_map(k, img.shape[1], img.shape[0])
+        c4 = off_axis_cos4(k, img.shape[1], img.shape[0])
         ok = (y > 0.002) & (img.max(axis=-1) < 254)
         if ok.sum() < 100 or c4.min() > 0.97:
             continue
@@ -243,7 +232,7 @@ def matches(sample: dict) -> dict | None:
     (K0, K1); None with fewer than 100."""
     from render.corpus.check import _sample_at
 
-    left, right = _hwc(sample["left"]), _hwc(sample["right"])
+    left, right = hwc_levels(sample["left"]), hwc_levels(sample["right"])
     disp = sample["disparity"][0].numpy().astype(np.float64)
     rows, cols = np.mgrid[0:disp.shape[0], 0:disp.shape[1]]
     x1 = cols - disp
@@ -342,7 +331,7 @@ def fit_camera(folder: Path, fmt: str, limit: int | None = None, log=None) -> Ca
     say(f"{count} pairs read")
     stats = [pair_statistics(s, sgbm=False) for s in samples]
     real = {k: v["median"] for k, v in summarise(stats).items() if k in SCORED}
-    lefts = [_hwc(s["left"]) for s in samples]
+    lefts = [hwc_levels(s["left"]) for s in samples]
 
     sizes = Counter(tuple(p["size"]) for p in stats)
     width, height = sizes.most_common(1)[0][0]
@@ -379,7 +368,7 @@ def fit_camera(folder: Path, fmt: str, limit: int | None = None, log=None) -> Ca
     else:
         vignetting = radial_vignetting(
             [(img, s["calib"][k].numpy().astype(np.float64)) for s in samples
-             for img, k in ((_hwc(s["left"]), "K0"), (_hwc(s["right"]), "K1"))])
+             for img, k in ((hwc_levels(s["left"]), "K0"), (hwc_levels(s["right"]), "K1"))])
     shape = noise_shape(lefts)
     say(f"direct: key {min(keys):.3f}-{max(keys):.3f}, clip {clip:.4f}, vignetting "
         f"{vignetting:.3f}, noise shape full well {shape[0]:.0f} e- read {shape[1]:.5f}, "

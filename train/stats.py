@@ -84,8 +84,8 @@ STATISTICS = {
 }
 
 
-def _hwc(image: torch.Tensor) -> np.ndarray:
-    """``(3, H, W)`` tensor -> ``(H, W, 3)`` float64 array."""
+def hwc_levels(image: torch.Tensor) -> np.ndarray:
+    """``(3, H, W)`` tensor of levels -> ``(H, W, 3)`` float64 array of the same levels."""
     return image.permute(1, 2, 0).numpy().astype(np.float64)
 
 
@@ -181,7 +181,7 @@ def sgbm_bad2(sample: dict) -> float | None:
 
 def pair_statistics(sample: dict, sgbm: bool = True) -> dict:
     """Every statistic of :data:`STATISTICS` for one sample dict (``None`` where empty)."""
-    left, right = _hwc(sample["left"]), _hwc(sample["right"])
+    left, right = hwc_levels(sample["left"]), hwc_levels(sample["right"])
     disp, valid = sample["disparity"][0].numpy(), sample["valid"][0].numpy()
     good = regions(sample["valid"], sample.get("masks"))
     good = (good["nocc"] if "nocc" in good else good["all"])[0].numpy()

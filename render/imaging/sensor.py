@@ -31,13 +31,17 @@ def clean_sensor(sensor: SensorSpec) -> SensorSpec:
                                      "jpeg_quality": None})
 
 
-def vignetting_factor(k: np.ndarray, width: int, height: int, strength: float) -> np.ndarray:
-    """(H, W) multiplicative falloff (1 - s) + s * cos^4(theta) for intrinsics ``k``."""
+def off_axis_cos4(k: np.ndarray, width: int, height: int) -> np.ndarray:
+    """(H, W) ``cos^4`` of the off-axis angle of each pixel centre for intrinsics ``k``."""
     v, u = np.mgrid[0:height, 0:width] + 0.5
     x = (u - k[0, 2]) / k[0, 0]
     y = (v - k[1, 2]) / k[1, 1]
-    cos4 = 1.0 / (1.0 + x * x + y * y) ** 2
-    return (1.0 - strength) + strength * cos4
+    return 1.0 / (1.0 + x * x + y * y) ** 2
+
+
+def vignetting_factor(k: np.ndarray, width: int, height: int, strength: float) -> np.ndarray:
+    """(H, W) multiplicative falloff (1 - s) + s * cos^4(theta) for intrinsics ``k``."""
+    return (1.0 - strength) + strength * off_axis_cos4(k, width, height)
 
 
 def apply_sensor(linear: np.ndarray, sensor: SensorSpec, k: np.ndarray,
