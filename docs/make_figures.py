@@ -6,12 +6,14 @@
 * stress_*.png, family_*.png: contact sheets for docs/scenes.md (small renders).
 * layered_truth.png: image, layer 1, layer 2 and its weight of a reflective stress case
   (docs/layered-truth.md).
+* environment_mirror.png: the same panels of docs/examples/envmap-mirror.json, a mirror
+  that shows an HDR environment (docs/scene-format.md).
 * miscalibration_flow.png: the flow field of a perturbed rig (docs/mis-rectification.md).
 * focus_shares.png: per-class pixel shares of a flying corpus before and after
   ``generate --focus docs/examples/focus-metrics.json`` (docs/focus.md).
 
 ``python docs/make_figures.py NAME...`` makes only the named figures (quickstart,
-scenes, layered, miscalibration, focus).
+scenes, layered, environment, miscalibration, focus).
 """
 
 from __future__ import annotations
@@ -39,6 +41,10 @@ from train.metrics import CLASSES
 
 DOCS = Path(__file__).resolve().parent
 IMAGES = DOCS / "images"
+#: Dataset seed of the family sheets: its first three street and indoor samples include
+#: two lit by an HDR environment map each (skies in the street's glass and puddles,
+#: window views and mirrors indoors); chosen by their manifest parameters.
+FAMILY_SEED = 34
 
 
 def shrink(path: Path) -> None:
@@ -64,14 +70,15 @@ def dataset_sheet(root: Path, out: Path, select=None) -> None:
 
 
 def scene_sheets(tmp: Path) -> None:
-    """Contact sheets of every stress suite and two samples of each family (160x120)."""
+    """Contact sheets of every stress suite and three samples of each family (160x120,
+    seed :data:`FAMILY_SEED`)."""
     render_stress("all", tmp / "stress", width=160, height=120, spp=16)
     for suite in SUITES:
         dataset_sheet(tmp / "stress", IMAGES / f"stress_{suite}.png",
                       lambda x, suite=suite: x["suite"] == suite)
     for family in FAMILIES:
         cfg = DOCS.parent / "configs" / "families" / f"{family}.yaml"
-        generate(cfg, tmp / family, n=3, seed=1, spp=16, size=(160, 120))
+        generate(cfg, tmp / family, n=3, seed=FAMILY_SEED, spp=16, size=(160, 120))
         dataset_sheet(tmp / family, IMAGES / f"family_{family}.png")
 
 
@@ -86,13 +93,10 @@ def labelled(panels: list[np.ndarray], labels: list[str]) -> Image.Image:
     return sheet
 
 
-def layered_figure(tmp: Path) -> None:
+def layer_panels(folder: Path, out: Path) -> None:
     """Left image, layer 1, layer 2 (layer 1 where there is none, grey where its path
-    ends in the sky) and the layer-2 weight of ``reflective_1`` at 320x240, one
-    disparity colour scale."""
-    case = reflective(default_rig(320, 240), 0)[1]
-    folder = tmp / case.name
-    render_sample(SceneSpec.from_dict(case.scene), folder, spp=32)
+    ends in the sky) and the layer-2 weight of a sample folder, one disparity colour
+    scale, side by side into ``out``."""
     d1 = read_pfm(folder / "disp0.pfm")
     layer = read_second_layer(folder, 0)
     vmax = float(d1.max())
@@ -101,7 +105,25 @@ def layered_figure(tmp: Path) -> None:
     weight = np.repeat((255 * layer.weight)[..., None], 3, axis=2).astype(np.uint8)
     labelled([read_png(folder / "im0.png"), colourise(d1, vmax), second, weight],
              ["im0.png", "disp0.pfm (layer 1)", "disp0_layer2.pfm", "layer2_weight0.exr W"]
-             ).save(IMAGES / "layered_truth.png")
+             ).save(out)
+
+
+def layered_figure(tmp: Path) -> None:
+    """:func:`layer_panels` of ``reflective_1`` at 320x240."""
+    case = reflective(default_rig(320, 240), 0)[1]
+    folder = tmp / case.name
+    render_sample(SceneSpec.from_dict(case.scene), folder, spp=32)
+    layer_panels(folder, IMAGES / "layered_truth.png")
+
+
+def environment_figure(tmp: Path) -> None:
+    """:func:`layer_panels` of docs/examples/envmap-mirror.json (a mirror and a metal
+    ball under the built-in ``city`` map: the mirror shows the environment, whose
+    pixels are sky in both layers) at its 64 spp."""
+    render_file(DOCS / "examples" / "envmap-mirror.json", tmp / "envmap-mirror")
+    layer_panels(tmp / "envmap-mirror", IMAGES / "environment_mirror.png")
+
+
 def miscalibration_flow(tmp: Path) -> None:
     """A flying sample whose right camera is off (pitch 1, roll 1 degree, focal +1 %,
     cy + 1 px): left, true right image, flow0 dy, and flow0 - (-disp0, 0) as arrows."""
@@ -166,8 +188,8 @@ def focus_shares(tmp: Path, n: int = 10) -> None:
 
 
 if __name__ == "__main__":
-    chosen = set(sys.argv[1:]) or {"quickstart", "scenes", "layered", "miscalibration",
-                                   "focus"}
+    chosen = set(sys.argv[1:]) or {"quickstart", "scenes", "layered", "environment",
+                                   "miscalibration", "focus"}
     before = {png: png.stat().st_mtime_ns for png in IMAGES.glob("*.png")}
     if "quickstart" in chosen:
         quickstart()
@@ -176,6 +198,8 @@ if __name__ == "__main__":
             scene_sheets(Path(tmp))
         if "layered" in chosen:
             layered_figure(Path(tmp))
+        if "environment" in chosen:
+            environment_figure(Path(tmp))
         if "miscalibration" in chosen:
             miscalibration_flow(Path(tmp))
         if "focus" in chosen:

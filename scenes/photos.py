@@ -6,9 +6,8 @@ PNG and JPEG files are taken to hold sRGB values (embedded ICC profiles are not 
 transfer function; the EXIF orientation is applied; grey images become three equal
 channels and alpha is dropped.
 
-Built-in texture pools (``textures: {pool: "builtin:scikit-image"}``) are photographs
-shipped inside an installed wheel, written once as PNG files into a cache folder
-(:func:`builtin_pool`) so that they are a pool folder like any other.
+A texture pool is a folder of such files (:func:`pool_images`); the built-in pools
+(``builtin:<name>``) are written into one by :mod:`scenes.builtin_pools`.
 """
 
 from __future__ import annotations
@@ -16,9 +15,6 @@ from __future__ import annotations
 import functools
 import hashlib
 import io
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -32,18 +28,6 @@ from scenes.spec import ImageTexture, resolve_path
 PHOTO_SUFFIXES = (".png", ".jpg", ".jpeg")
 #: The formats Pillow must find in a texture file.
 PHOTO_FORMATS = ("PNG", "JPEG")
-#: A texture pool named ``builtin:<name>`` is a built-in pool (:data:`BUILTIN_POOLS`),
-#: never a folder (write ``./builtin:...`` for a folder of that name).
-BUILTIN_PREFIX = "builtin:"
-#: Built-in pools: name -> the ``skimage.data`` functions whose images it holds. All are
-#: photographs in scikit-image's wheel (no download): textures (brick, grass, gravel),
-#: objects, people, an animal, scenes, text on paper, astronomy and microscopy. Left
-#: out: the drawn or synthetic images (chessboard, logo, colour wheel, horse
-#: silhouette, clock, phantom), the retina, cell and microaneurysm images, and the
-#: Middlebury Motorcycle pair, which the evaluation uses as its real held-out pair.
-BUILTIN_POOLS = {"scikit-image": (
-    "astronaut", "brick", "camera", "cat", "coffee", "coins", "grass", "gravel",
-    "hubble_deep_field", "immunohistochemistry", "moon", "page", "rocket", "text")}
 
 
 def file_sha256(path: Path) -> str:
@@ -166,52 +150,3 @@ def copy_name(path: Path, digest: str) -> str:
     """Where a sample folder keeps its copy of the texture file ``path`` whose sha256 is
     ``digest``: ``textures/<first 16 hex digits><suffix, lower case>``."""
     return f"textures/{digest[:16]}{path.suffix.lower()}"
-
-
-def cache_root() -> Path:
-    """mocha-synth's cache folder: ``$XDG_CACHE_HOME/mocha-synth``, else
-    ``~/.cache/mocha-synth``."""
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "mocha-synth"
-
-
-def builtin_pool(name: str) -> Path:
-    """The folder of built-in texture pool ``name`` (:data:`BUILTIN_POOLS`), written on
-    first use: ``<cache_root>/textures/<name>-<library version>/<image>.png``, one
-    8-bit PNG per image (grey images stay grey), pixels as the library ships them.
-
-    The folder is filled under a temporary name and renamed into place, so a reader
-    never sees it half written; of two processes writing at once one rename wins and
-    the other's copy is discarded. Raises :class:`SpecError` for an unknown name."""
-    if name not in BUILTIN_POOLS:
-        raise SpecError(f"unknown built-in texture pool '{name}' (known: "
-                        f"{', '.join(BUILTIN_PREFIX + k for k in BUILTIN_POOLS)})")
-    import skimage
-    import skimage.data
-
-    folder = cache_root() / "textures" / f"{name}-{skimage.__version__}"
-    if folder.is_dir():
-        return folder
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
-    try:
-        tmp.chmod(0o755)  # mkdtemp's folder is private to its owner
-        for image in BUILTIN_POOLS[name]:
-            Image.fromarray(getattr(skimage.data, image)()).save(tmp / f"{image}.png",
-                                                                 format="PNG")
-        try:
-            os.rename(tmp, folder)
-        except OSError:
-            if not folder.is_dir():  # not the rename of another process: a real failure
-                raise
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return folder
-
-
-def pool_folder(pool: str) -> str:
-    """The folder of a texture pool's ``pool`` value: a built-in pool's cache folder
-    (:func:`builtin_pool`), else ``pool`` itself (already an absolute folder)."""
-    if pool.startswith(BUILTIN_PREFIX):
-        return str(builtin_pool(pool[len(BUILTIN_PREFIX):]))
-    return pool

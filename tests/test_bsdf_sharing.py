@@ -166,22 +166,25 @@ def _truth_digests(spec: SceneSpec, assets: SampleAssets, reference: bool) -> di
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("family, index, lends", [("street", 1, "True"), ("street", 0, "False"),
-                                                  ("indoor", 0, "False")])
-def test_ground_truth_bit_identical_on_family_samples(family, index, lends):
-    """street 1 (seed 11): the image scene is the truth's scene; street 0: rain, so the
-    truth builds its own scenes; indoor 0: repeated textures on rectangles, which the
-    image scene makes meshes, so the truth builds its own. All byte-identical to the
-    reference mapping's."""
+@pytest.mark.parametrize("family, lends", [("street", "True"), ("street", "False"),
+                                           ("indoor", "False")])
+def test_ground_truth_bit_identical_on_family_samples(family, lends):
+    """The first street sample (seed 11) without particles: the image scene is the
+    truth's scene; the first with particles (rain, snow, droplets): the truth builds its
+    own scenes; indoor 0: repeated textures on rectangles, which the image scene makes
+    meshes, so the truth builds its own. All byte-identical to the reference mapping's."""
     from pathlib import Path
 
+    from render.mitsuba.geometry import solid_geometry_is_everything
     from scenes.families import load_family_config, sample_scene
 
     cfg = load_family_config(Path(__file__).resolve().parents[1] / "configs" / "families"
                              / f"{family}.yaml")
     cfg = cfg.model_copy(update={"rig": cfg.rig.model_copy(update={"width": 64,
                                                                     "height": 48})})
-    spec = sample_scene(cfg, 11, index)[0]
+    specs = (sample_scene(cfg, 11, index)[0] for index in range(12))
+    spec = next(s for s in specs
+                if family == "indoor" or str(solid_geometry_is_everything(s)) == lends)
     assets = SampleAssets()  # textures and meshes made once for both
     fast, reference = _truth_digests(spec, assets, False), _truth_digests(spec, assets, True)
     assert fast.pop("lends its scene") == lends

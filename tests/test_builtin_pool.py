@@ -1,10 +1,12 @@
-"""The built-in texture pool ``builtin:scikit-image``: scikit-image's photographs written
-once as PNG files into the cache folder, a pool folder like any other for configs,
-samples and ``dataset.json``."""
+"""The built-in texture pools: ``builtin:scikit-image`` (scikit-image's photographs),
+``builtin:environments`` (crops of bpy's HDR environment maps) and ``builtin:photos``
+(both), written once as PNG files into the cache folder, pool folders like any other for
+configs, samples and ``dataset.json``."""
 
 from __future__ import annotations
 
 import json
+from importlib.metadata import version
 
 import numpy as np
 import pytest
@@ -15,9 +17,21 @@ from test_image_textures import write_photos
 from test_texture_pool import CONFIG
 
 from render.api import generate
+from scenes import builtin_pools
+from scenes.builtin_pools import (
+    BUILTIN_POOLS,
+    CROP_SIZE,
+    ENVIRONMENT_CROPS,
+    SKIMAGE_PHOTOS,
+    builtin_pool,
+    environment_crop,
+    read_exr_rgb,
+)
+from scenes.colour import srgb_to_linear
+from scenes.environments import builtin_environments
 from scenes.errors import SpecError
 from scenes.families import load_family_config, sample_scene
-from scenes.photos import BUILTIN_POOLS, builtin_pool, file_sha256, pool_images
+from scenes.photos import file_sha256, pool_images
 
 POOL = "builtin:scikit-image"
 
@@ -50,6 +64,41 @@ def test_the_pool_is_scikit_images_photographs_written_once(cache):
         builtin_pool("nope")
 
 
+def test_the_environment_crops_are_exposed_photographs_of_the_horizon_band(tmp_path, cache):
+    folder = builtin_pool("environments")
+    assert folder.name.endswith("-bpy" + version("bpy"))
+    files = pool_images(str(folder))
+    assert [p.stem for p in files] == sorted(ENVIRONMENT_CROPS) and len(files) == 24
+    digests = set()
+    for path in files:
+        with Image.open(path) as im:
+            assert (im.format, im.mode, im.size) == ("PNG", "RGB", (CROP_SIZE, CROP_SIZE))
+            pixels = np.asarray(im)
+        lum = srgb_to_linear(pixels / 255.0) @ builtin_pools.LUMINANCE
+        assert 0.5 < np.percentile(lum, 99) < 0.91  # its own exposure (clipping lowers it)
+        assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 2000  # a photograph
+        digests.add(file_sha256(path))
+    assert len(digests) == 24  # no crop twice
+    # crop k is the k-th quarter of the map's rows 176-431, exposed and sRGB-encoded
+    hdr = read_exr_rgb(builtin_environments()["forest"])
+    crop = hdr[176:432, 256:512].astype(np.float64)
+    scale = 0.9 / np.percentile(crop @ builtin_pools.LUMINANCE, 99)
+    with Image.open(folder / "env_forest_1.png") as im:
+        saved = np.asarray(im)
+    assert np.abs(srgb_to_linear(saved / 255.0) - np.clip(crop * scale, 0, 1)).max() < 0.01
+    assert np.array_equal(environment_crop(hdr, 1), saved)
+    photos = builtin_pool("photos")
+    assert [p.stem for p in pool_images(str(photos))] == sorted(SKIMAGE_PHOTOS + ENVIRONMENT_CROPS)
+
+
+def test_an_environment_pool_without_its_maps_is_one_error(tmp_path, cache, monkeypatch):
+    monkeypatch.setattr(builtin_pools, "builtin_environments", lambda: {})
+    with pytest.raises(SpecError, match="built-in texture pool 'environments' needs the "
+                                        "environment map 'city' of the installed bpy"):
+        builtin_pool("environments")
+    assert not list((cache.parent).glob("environments*"))  # nothing half written
+
+
 def test_a_config_with_the_builtin_pool_validates_and_samples_its_photos(tmp_path, cache):
     path = tmp_path / "flying.yaml"
     path.write_text(CONFIG + f"textures: {{pool: {POOL}, probability: 1.0}}\n")
@@ -64,7 +113,8 @@ def test_a_config_with_the_builtin_pool_validates_and_samples_its_photos(tmp_pat
     bad = tmp_path / "bad.yaml"
     bad.write_text(CONFIG + "textures: {pool: 'builtin:nope'}\n")
     with pytest.raises(SpecError, match=r"bad\.yaml: textures\.pool: unknown built-in texture "
-                                        r"pool 'nope' \(known: builtin:scikit-image\)"):
+                                        r"pool 'nope' \(known: builtin:scikit-image, "
+                                        r"builtin:environments, builtin:photos\)"):
         load_family_config(bad)
     # a folder whose name starts like a built-in pool is reached as ./builtin:...
     write_photos(tmp_path / "builtin:mine")

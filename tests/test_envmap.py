@@ -18,8 +18,11 @@ from test_cli import cli
 
 from render.api import render_file, render_sample
 from render.io import read_exr, read_pfm, read_png, write_exr
-from render.masks import Mask
+from render.masks import Mask, has
 from render.mitsuba.scene import envmap_to_world
+from render.pipeline import ground_truth
+from render.truth.layers import reflect
+from render.truth.views import pixel_rays
 from scenes.environments import BUILTIN_ENVIRONMENTS, builtin_environments
 from scenes.errors import SpecError
 from scenes.photos import file_sha256
@@ -217,3 +220,24 @@ def test_cycles_renders_the_envmap_like_mitsuba(tmp_path):
     a, b = (g[inner] for g in grey)
     assert abs(a.mean() / b.mean() - 1.0) < 0.05, a.mean() / b.mean()
     assert np.corrcoef(a, b)[0, 1] > 0.95  # the same structure in the same place
+
+
+def test_the_docs_example_mirror_shows_the_environment():
+    """docs/examples/envmap-mirror.json (docs/images/environment_mirror.png): most of its
+    mirror's reflections leave the scene, so the mirror shows the HDR map; the truth keeps
+    them as sky (no second layer there)."""
+    path = Path(__file__).resolve().parents[1] / "docs" / "examples" / "envmap-mirror.json"
+    spec = SceneSpec.load(path)
+    assert spec.lights[0].type == "envmap" and spec.lights[0].builtin == "city"
+    renderer = ground_truth(spec)
+    truth = renderer.truth(0)
+    mirror = truth.instance == [o.name for o in spec.objects].index(MIRROR) + 1
+    assert mirror.mean() > 0.03  # the mirror is a large part of the picture
+    origin, dirs, _ = pixel_rays(renderer.rig, 0)
+    sel = mirror.ravel()
+    first = renderer.caster.cast(origin, dirs[sel])
+    out = reflect(dirs[sel], first.normal)
+    seen = renderer.caster.cast(origin + dirs[sel] * first.t[:, None] + 1e-4 * out, out).index
+    assert np.mean(seen < 0) > 0.6  # reflections that reach the environment
+    assert not truth.layer2.valid[mirror.reshape(truth.layer2.valid.shape)][seen < 0].any()
+    assert has(truth.masks[mirror], Mask.SPECULAR).all()

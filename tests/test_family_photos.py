@@ -1,7 +1,7 @@
-"""Texture at the pixel (issue 25, item 2): the flying and indoor defaults put
-scikit-image's photographs on most of their textured surfaces (on the pool's own random
-stream, so geometry, lights and sensor are as without it), street keeps its own
-textures, and photos are sampled as the bilinear, wrapped mapping they promise."""
+"""Texture at the pixel (issue 25, item 2): the family defaults put photographs on most of
+their textured surfaces (on the pool's own random stream, so geometry, lights and sensor
+are as without it): flying and indoor scikit-image's, street the crops of the
+environment maps; and photos are sampled as the bilinear, wrapped mapping they promise."""
 
 from __future__ import annotations
 
@@ -10,18 +10,21 @@ import pytest
 from conftest import REPO
 from scipy import ndimage
 
+from scenes.builtin_pools import pool_folder
 from scenes.families import load_family_config, sample_scene
 from scenes.families.texture_pool import takes_photo
-from scenes.photos import photo_image, pool_folder, pool_images, read_photo
+from scenes.photos import photo_image, pool_images, read_photo
 from scenes.spec import ImageTexture
 
 CONFIGS = REPO / "configs" / "families"
 
 
-@pytest.mark.parametrize("family", ["flying", "indoor"])
-def test_the_defaults_cover_most_textured_surfaces_with_photos(family):
+@pytest.mark.parametrize("family, pool", [("flying", "builtin:scikit-image"),
+                                          ("indoor", "builtin:scikit-image"),
+                                          ("street", "builtin:environments")])
+def test_the_defaults_cover_most_textured_surfaces_with_photos(family, pool):
     cfg = load_family_config(CONFIGS / f"{family}.yaml").at_size(64, 48)
-    assert cfg.textures.pool == "builtin:scikit-image"
+    assert cfg.textures.pool == pool
     plain = cfg.model_copy(update={"textures": None})
     placed = eligible = 0
     for index in range(3):
@@ -34,10 +37,6 @@ def test_the_defaults_cover_most_textured_surfaces_with_photos(family):
         eligible += min(len(pool_images(cfg.textures.folder)),
                         sum(takes_photo(o) for o in base.objects))
     assert placed >= 0.7 * eligible > 0
-
-
-def test_street_keeps_its_own_textures():
-    assert load_family_config(CONFIGS / "street.yaml").textures is None
 
 
 @pytest.mark.parametrize("scale, rotation", [(1.4, 95.0), (2.0, -30.0), (0.01, 10.0)])

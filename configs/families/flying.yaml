@@ -9,8 +9,8 @@ materials: {textured: 0.85, specular: 0.15, transparent: 0.1}
 weather: {fog: 0.05, fog_density: [0.01, 0.05], rain: 0.05, snow: 0.05, night: 0.05,
           droplets: 0.05}
 sensor: {metering: auto, key: [0.12, 0.22], exposure_ev: [-0.3, 0.3], deliberate_exposure: 0.04,
-         white_balance_jitter: 0.05, noise: 1.0, full_well: [8000, 30000],
-         read_noise: [0.0005, 0.002], heavy_noise: 0.05, vignetting: [0.0, 0.3],
+         white_balance_jitter: 0.05, noise: 1.0, full_well: [10000, 40000],
+         read_noise: [0.0004, 0.0016], heavy_noise: 0.05, vignetting: [0.0, 0.3],
          left_right_asymmetry: 0.3, camera_mismatch_gain: 0.08,
          camera_mismatch_colour: 0.03, jpeg: 0.1}
 # objects: count; size: log-uniform fraction of the view width at the object's depth;
@@ -27,3 +27,6 @@ miscalibration: {probability: 0.2, roll: [-0.1, 0.1], pitch: [-0.15, 0.15], yaw:
 # twice in a sample; their own random stream, so geometry and lights are as without):
 # texture down to the pixel that procedural patterns lack (docs/realism.md, issue 25)
 textures: {pool: "builtin:scikit-image", probability: 0.9}
+# half the samples lit by an HDR map (all eight built-in ones) instead of the constant
+# ambient: real light in the objects' reflections
+environments: {probability: 0.5}

@@ -10,10 +10,10 @@ materials: {textured: 0.9, specular: 0.2, transparent: 0.05}
 weather: {fog: 0.15, fog_density: [0.01, 0.06], rain: 0.2, snow: 0.1, night: 0.15,
           droplets: 0.1}
 sensor: {metering: auto, key: [0.12, 0.22], exposure_ev: [-0.3, 0.3], deliberate_exposure: 0.04,
-         white_balance_jitter: 0.05, noise: 1.0, full_well: [8000, 30000],
-         read_noise: [0.0005, 0.002], heavy_noise: 0.05, vignetting: [0.0, 0.4],
-         left_right_asymmetry: 0.3, camera_mismatch_gain: 0.08,
-         camera_mismatch_colour: 0.03, jpeg: 0.15}
+         white_balance_jitter: 0.05, noise: 1.0, full_well: [14000, 52000],
+         read_noise: [0.0003, 0.0012], heavy_noise: 0.05, vignetting: [0.0, 0.4],
+         left_right_asymmetry: 0.3, camera_mismatch_gain: 0.14,
+         camera_mismatch_colour: 0.05, jpeg: 0.15}
 # Road: lanes per direction, lane and sidewalk widths (m); parking per side (weights),
 # parked cars per parking side, angled parking at parking_angle_deg to the kerb; car
 # sizes (m; half corner-to-corner <= 3 m). Buildings: storeys, storey height and window
@@ -49,3 +49,15 @@ street:
 # right camera off its calibration in a share of samples (docs/mis-rectification.md)
 miscalibration: {probability: 0.2, roll: [-0.1, 0.1], pitch: [-0.15, 0.15], yaw: [-0.1, 0.1],
                  focal_scale: [-0.003, 0.003], cy_offset: [-1.0, 1.0]}
+
+# photographs on 90 % of the textured diffuse surfaces (facades, road, kerbs, sidewalks),
+# at the real-world tile sizes of its own textures: crops of the bpy environment maps
+# (city, courtyard, forest, sunrise, sunset, interior; docs/scenes.md, Texture pools):
+# texture down to the pixel. The sensor has less shot and read noise than the other
+# families' (full_well, read_noise above) so that the photos' fine detail, which the
+# wavelet noise estimate counts as noise, leaves noise sigma inside the real range; the
+# twin cameras differ a little more in gain and colour (docs/realism.md, issue 25)
+textures: {pool: "builtin:environments", probability: 0.9}
+# half the samples lit by an HDR map instead of the sun-sky or overcast sky: real skies in
+# the glass, puddles and wet road
+environments: {probability: 0.5, maps: [city, courtyard, forest, sunrise, sunset]}

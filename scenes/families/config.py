@@ -37,9 +37,10 @@ from pydantic import (
     model_validator,
 )
 
+from scenes.builtin_pools import BUILTIN_PREFIX, pool_folder
 from scenes.environments import BUILTIN_ENVIRONMENTS, builtin_environments
 from scenes.errors import SpecError
-from scenes.photos import BUILTIN_PREFIX, pool_folder, pool_images
+from scenes.photos import pool_images
 from scenes.spec import (
     MAX_MISCALIBRATION_DEG,
     EnvmapLight,
@@ -459,7 +460,8 @@ class TexturePool(Strict):
     ``pool``: a folder searched recursively for PNG and JPEG files; a relative path is
     taken from the config file's folder (the working directory for a config built in
     Python) and stored absolute. Or a built-in pool, ``builtin:<name>``
-    (:data:`scenes.photos.BUILTIN_POOLS`: ``builtin:scikit-image``), stored as written
+    (:data:`scenes.builtin_pools.BUILTIN_POOLS`: ``builtin:scikit-image``,
+    ``builtin:environments``, ``builtin:photos``), stored as written
     and read from its cache folder (:attr:`folder`). ``probability``: the chance that
     each textured diffuse or glossy surface of a sample shows a photo of the pool, none
     twice in a sample, instead of its procedural texture.
