@@ -92,9 +92,9 @@ def photo_image(tex: ImageTexture, base: np.ndarray, base_dir: Path | None,
     by ``tex.rotation`` degrees about UV (0.5, 0.5) and repeated; photo row 0 lies towards
     v = 0. Where a texel covers more than one photo pixel the photo is first reduced by
     area averaging (OpenCV ``INTER_AREA``); sampling is bilinear with wrap-around (OpenCV
-    ``remap``, float32, weights to 1/32 of a photo pixel), about ten times faster than
-    scikit-image's resize and SciPy's ``map_coordinates`` (issue 25: photos on most
-    surfaces of a sample).
+    ``remap``, float32, weights to 1/32 of a photo pixel), faster than scikit-image's
+    resize and SciPy's ``map_coordinates`` (about three times, docs/realism.md; issue 25:
+    photos on most surfaces of a sample).
     """
     import cv2
 
