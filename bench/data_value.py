@@ -68,7 +68,7 @@ from render.corpus.dataset import Dataset
 from render.paths import check_output_file, replace_text
 from scenes.errors import SpecError
 from scenes.families import FamilyConfig, load_family_config
-from scenes.spec import format_validation_error, read_structured
+from scenes.strict import format_validation_error, read_structured
 from train.config import load_train_config, override
 from train.demo import REAL_NAMES
 from train.evaluate import ModelMethod, SGBMMethod, evaluate, load_model, parse_real

@@ -30,7 +30,8 @@ from scipy.spatial.transform import Rotation
 
 from render.io import write_text
 from scenes.errors import SpecError
-from scenes.spec import RigMiscalibration, RigSpec, format_validation_error
+from scenes.spec import RigMiscalibration, RigSpec
+from scenes.strict import format_validation_error
 
 #: Offset between Middlebury/OpenCV 0-based pixel-centre coordinates and ours.
 PIXEL_CENTRE_OFFSET = 0.5

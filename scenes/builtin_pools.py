@@ -11,8 +11,8 @@ Two sources, both offline and licence-clean:
   horizon band of each outdoor and interior map (facades, trees, fences, grass,
   pavement, a furnished room), each tone-mapped to 8-bit sRGB at its own exposure.
 
-Pools (:data:`BUILTIN_POOLS`): ``scikit-image``, ``environments`` and ``photos`` (both;
-the families' default).
+Pools (:data:`BUILTIN_POOLS`): ``scikit-image`` (flying's and indoor's default),
+``environments`` (street's) and ``photos`` (both).
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from scenes.colour import linear_to_srgb
-from scenes.environments import builtin_environments
+from scenes.colour import LUMA, linear_to_srgb
+from scenes.environments import builtin_environments, found_text
 from scenes.errors import SpecError
 
 #: A texture pool named ``builtin:<name>`` is a built-in pool (:data:`BUILTIN_POOLS`),
@@ -45,16 +45,18 @@ SKIMAGE_PHOTOS = (
 CROPPED_MAPS = ("city", "courtyard", "forest", "interior", "sunrise", "sunset")
 CROPS_PER_MAP = 4
 #: Crop side (pixels of the 1024 x 512 maps) and the first row of the crop band: rows
-#: 176-431 straddle the horizon (row 256), away from the stretched poles.
+#: 176-431, from 80 rows above the horizon (row 256) to 176 below it (facades and
+#: trees above, ground below), away from the stretched poles.
 CROP_SIZE = 256
 CROP_TOP = 176
+#: Version of the crop recipe (size, band, exposure) in the cache folder's name: a new
+#: recipe writes a new folder instead of reusing the old crops.
+CROP_RECIPE = "crops1"
 #: Image names of the environment crops, ``env_<map>_<k>``.
 ENVIRONMENT_CROPS = tuple(f"env_{m}_{k}" for m in CROPPED_MAPS for k in range(CROPS_PER_MAP))
 #: Built-in pools: name -> the images it holds (file stems of its PNGs).
 BUILTIN_POOLS = {"scikit-image": SKIMAGE_PHOTOS, "environments": ENVIRONMENT_CROPS,
                  "photos": SKIMAGE_PHOTOS + ENVIRONMENT_CROPS}
-#: Rec. 709 luminance weights of linear RGB.
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
 def cache_root() -> Path:
@@ -87,24 +89,31 @@ def environment_crop(hdr: np.ndarray, k: int) -> np.ndarray:
         hdr = cv2.resize(hdr, (1024, 512), interpolation=cv2.INTER_AREA)
     step = 1024 // CROPS_PER_MAP
     crop = hdr[CROP_TOP:CROP_TOP + CROP_SIZE, k * step:k * step + CROP_SIZE].astype(np.float64)
-    crop = np.nan_to_num(np.maximum(crop, 0.0))
-    p99 = float(np.percentile(crop @ LUMINANCE, 99))
+    finite = np.isfinite(crop)
+    brightest = float(crop[finite].max()) if finite.any() else 0.0
+    crop = np.maximum(np.where(finite, crop, brightest), 0.0)  # NaN, inf: the brightest
+    p99 = float(np.percentile(crop @ LUMA, 99))
     scaled = np.clip(crop * (0.9 / p99 if p99 > 0 else 1.0), 0.0, 1.0)
     return np.round(linear_to_srgb(scaled) * 255).astype(np.uint8)
 
 
 def _pool_version(name: str) -> str:
     """The version tag of a pool's cache folder: the versions of the libraries whose
-    images it holds (a new scikit-image or bpy writes a new folder)."""
+    images it holds and of the crop recipe (a new scikit-image, bpy or recipe writes a
+    new folder). Raises :class:`SpecError` for crops without an installed bpy."""
     parts = []
     if any(n in SKIMAGE_PHOTOS for n in BUILTIN_POOLS[name]):
         import skimage
 
         parts.append(skimage.__version__)
     if any(n in ENVIRONMENT_CROPS for n in BUILTIN_POOLS[name]):
-        from importlib.metadata import version
+        from importlib.metadata import PackageNotFoundError, version
 
-        parts.append("bpy" + version("bpy"))
+        try:
+            parts.append(f"bpy{version('bpy')}-{CROP_RECIPE}")
+        except PackageNotFoundError:
+            raise SpecError(f"built-in texture pool '{name}' needs the environment maps "
+                            f"of bpy (found: {found_text({})})") from None
     return "-".join(parts)
 
 
@@ -123,7 +132,7 @@ def _write_images(name: str, folder: Path) -> None:
             if map_name not in maps:
                 raise SpecError(f"built-in texture pool '{name}' needs the environment map "
                                 f"'{map_name}' of the installed bpy (found: "
-                                f"{', '.join(maps) or 'none: bpy is not installed'})")
+                                f"{found_text(maps)})")
             if map_name not in hdr:
                 hdr[map_name] = read_exr_rgb(maps[map_name])
             pixels = environment_crop(hdr[map_name], int(k))

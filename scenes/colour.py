@@ -1,9 +1,13 @@
 """The sRGB transfer function (IEC 61966-2-1), for photographs read as textures and for
-the sensor's 8-bit output (``render.io`` and ``render.imaging.sensor`` use these)."""
+the sensor's 8-bit output (``render.io`` and ``render.imaging.sensor`` use these), and
+the luminance of linear RGB."""
 
 from __future__ import annotations
 
 import numpy as np
+
+#: Rec. 709 / sRGB luminance weights of linear RGB.
+LUMA = np.array([0.2126, 0.7152, 0.0722])
 
 
 def linear_to_srgb(x: np.ndarray) -> np.ndarray:

@@ -46,6 +46,11 @@ def builtin_environments() -> dict[str, Path]:
     return dict(sorted(found.items()))
 
 
+def found_text(found: dict[str, Path]) -> str:
+    """The built-in environments found, for error lines: their names, or why none."""
+    return ", ".join(found) or "none: bpy is not installed or ships no studiolights"
+
+
 def environment_path(light: EnvmapLight, base_dir: Path | None, field: str) -> Path:
     """The checked EXR file of ``light`` (``field`` names it in errors, e.g.
     ``lights[0]``): a built-in name resolved in the installed bpy, else ``path`` resolved
@@ -58,9 +63,8 @@ def environment_path(light: EnvmapLight, base_dir: Path | None, field: str) -> P
     if light.builtin is not None:
         known = builtin_environments()
         if light.builtin not in known:
-            have = ", ".join(known) or "none: bpy is not installed or ships no studiolights"
             raise SpecError(f"{field}.builtin: unknown built-in environment "
-                            f"'{light.builtin}' (found: {have})")
+                            f"'{light.builtin}' (found: {found_text(known)})")
         path, key = known[light.builtin], "builtin"
     else:
         path, key = resolve_path(light.path, base_dir), "path"

@@ -27,7 +27,7 @@ from scenes.builtin_pools import (
     environment_crop,
     read_exr_rgb,
 )
-from scenes.colour import srgb_to_linear
+from scenes.colour import LUMA, srgb_to_linear
 from scenes.environments import builtin_environments
 from scenes.errors import SpecError
 from scenes.families import load_family_config, sample_scene
@@ -66,7 +66,7 @@ def test_the_pool_is_scikit_images_photographs_written_once(cache):
 
 def test_the_environment_crops_are_exposed_photographs_of_the_horizon_band(tmp_path, cache):
     folder = builtin_pool("environments")
-    assert folder.name.endswith("-bpy" + version("bpy"))
+    assert folder.name.endswith(f"-bpy{version('bpy')}-{builtin_pools.CROP_RECIPE}")
     files = pool_images(str(folder))
     assert [p.stem for p in files] == sorted(ENVIRONMENT_CROPS) and len(files) == 24
     digests = set()
@@ -74,7 +74,7 @@ def test_the_environment_crops_are_exposed_photographs_of_the_horizon_band(tmp_p
         with Image.open(path) as im:
             assert (im.format, im.mode, im.size) == ("PNG", "RGB", (CROP_SIZE, CROP_SIZE))
             pixels = np.asarray(im)
-        lum = srgb_to_linear(pixels / 255.0) @ builtin_pools.LUMINANCE
+        lum = srgb_to_linear(pixels / 255.0) @ LUMA
         assert 0.5 < np.percentile(lum, 99) < 0.91  # its own exposure (clipping lowers it)
         assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 2000  # a photograph
         digests.add(file_sha256(path))
@@ -82,7 +82,7 @@ def test_the_environment_crops_are_exposed_photographs_of_the_horizon_band(tmp_p
     # crop k is the k-th quarter of the map's rows 176-431, exposed and sRGB-encoded
     hdr = read_exr_rgb(builtin_environments()["forest"])
     crop = hdr[176:432, 256:512].astype(np.float64)
-    scale = 0.9 / np.percentile(crop @ builtin_pools.LUMINANCE, 99)
+    scale = 0.9 / np.percentile(crop @ LUMA, 99)
     with Image.open(folder / "env_forest_1.png") as im:
         saved = np.asarray(im)
     assert np.abs(srgb_to_linear(saved / 255.0) - np.clip(crop * scale, 0, 1)).max() < 0.01
@@ -94,9 +94,25 @@ def test_the_environment_crops_are_exposed_photographs_of_the_horizon_band(tmp_p
 def test_an_environment_pool_without_its_maps_is_one_error(tmp_path, cache, monkeypatch):
     monkeypatch.setattr(builtin_pools, "builtin_environments", lambda: {})
     with pytest.raises(SpecError, match="built-in texture pool 'environments' needs the "
-                                        "environment map 'city' of the installed bpy"):
+                                        "environment map 'city' of the installed bpy "
+                                        r"\(found: none: bpy is not installed or ships no "
+                                        r"studiolights\)"):
         builtin_pool("environments")
-    assert not list((cache.parent).glob("environments*"))  # nothing half written
+    assert not any(cache.parent.iterdir())  # nothing half written, no temporary left
+    import importlib.metadata
+
+    def no_bpy(name):
+        raise importlib.metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(importlib.metadata, "version", no_bpy)
+    with pytest.raises(SpecError, match="built-in texture pool 'photos' needs the "
+                                        "environment maps of bpy"):
+        builtin_pool("photos")
+    path = tmp_path / "pool.yaml"
+    path.write_text(CONFIG + "textures: {pool: 'builtin:environments'}\n")
+    with pytest.raises(SpecError, match=r"pool\.yaml: textures\.pool: built-in texture "
+                                        "pool 'environments' needs"):
+        load_family_config(path)
 
 
 def test_a_config_with_the_builtin_pool_validates_and_samples_its_photos(tmp_path, cache):

@@ -15,7 +15,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 
 from mocha import MoChaConfig
 from scenes.errors import SpecError
-from scenes.spec import OmitsNone, Strict, format_validation_error, load_yaml, read_structured
+from scenes.strict import OmitsNone, Strict, format_validation_error, load_yaml, read_structured
 from train.formats import FORMATS, STREAMED, is_url
 
 

@@ -23,9 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from scenes.colour import LUMA
 from scenes.spec import SensorPair, SensorSpec
-
-LUMA = np.array([0.2126, 0.7152, 0.0722])
 
 
 def _fixed(s: SensorSpec) -> float:

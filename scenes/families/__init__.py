@@ -19,7 +19,8 @@ from scenes.families import flying, indoor, street
 from scenes.families.config import FamilyConfig, load_family_config
 from scenes.families.miscalibration import sample_miscalibration
 from scenes.families.texture_pool import POOL_STREAM, draw_pool_textures
-from scenes.spec import SceneSpec, format_validation_error
+from scenes.spec import SceneSpec
+from scenes.strict import format_validation_error
 
 FAMILIES: dict[str, Callable[[FamilyConfig, np.random.Generator], tuple[SceneSpec, dict]]] = {
     "flying": flying.sample, "street": street.sample, "indoor": indoor.sample,

@@ -38,21 +38,18 @@ from pydantic import (
 )
 
 from scenes.builtin_pools import BUILTIN_PREFIX, pool_folder
-from scenes.environments import BUILTIN_ENVIRONMENTS, builtin_environments
+from scenes.environments import BUILTIN_ENVIRONMENTS, builtin_environments, found_text
 from scenes.errors import SpecError
 from scenes.photos import pool_images
 from scenes.spec import (
     MAX_MISCALIBRATION_DEG,
     EnvmapLight,
     FogSpec,
-    OmitsNone,
     RigSpec,
     SensorSpec,
-    Strict,
-    format_validation_error,
-    read_structured,
     resolve_path,
 )
+from scenes.strict import OmitsNone, Strict, format_validation_error, read_structured
 
 Prob = Annotated[float, Field(ge=0.0, le=1.0)]
 
@@ -519,8 +516,8 @@ class EnvironmentDraw(Strict):
         found = builtin_environments()
         for name in value:
             if name not in found:
-                have = ", ".join(found) or "none: bpy is not installed or ships no studiolights"
-                raise ValueError(f"unknown built-in environment '{name}' (found: {have})")
+                raise ValueError(f"unknown built-in environment '{name}' (found: "
+                                 f"{found_text(found)})")
         return value
 
 
