@@ -15,14 +15,13 @@ import pytest
 from conftest import rig_dict
 from test_bad_input import assert_one_error
 from test_cli import cli
+from test_layered_data import reflected_index
 
 from render.api import render_file, render_sample
 from render.io import read_exr, read_pfm, read_png, write_exr
 from render.masks import Mask, has
 from render.mitsuba.scene import envmap_to_world
 from render.pipeline import ground_truth
-from render.truth.layers import reflect
-from render.truth.views import pixel_rays
 from scenes.environments import BUILTIN_ENVIRONMENTS, builtin_environments
 from scenes.errors import SpecError
 from scenes.photos import file_sha256
@@ -233,11 +232,7 @@ def test_the_docs_example_mirror_shows_the_environment():
     truth = renderer.truth(0)
     mirror = truth.instance == [o.name for o in spec.objects].index(MIRROR) + 1
     assert mirror.mean() > 0.03  # the mirror is a large part of the picture
-    origin, dirs, _ = pixel_rays(renderer.rig, 0)
-    sel = mirror.ravel()
-    first = renderer.caster.cast(origin, dirs[sel])
-    out = reflect(dirs[sel], first.normal)
-    seen = renderer.caster.cast(origin + dirs[sel] * first.t[:, None] + 1e-4 * out, out).index
+    seen = reflected_index(renderer, mirror)
     assert np.mean(seen < 0) > 0.6  # reflections that reach the environment
     assert not truth.layer2.valid[mirror.reshape(truth.layer2.valid.shape)][seen < 0].any()
     assert has(truth.masks[mirror], Mask.SPECULAR).all()

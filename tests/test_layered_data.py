@@ -44,6 +44,17 @@ def samples(root):
     return sorted((root / "samples").iterdir())
 
 
+def reflected_index(renderer, mirror: np.ndarray) -> np.ndarray:
+    """(N,) index of the object each left-view pixel of ``mirror`` ((H, W) bool) sees in
+    the mirror: the camera ray reflected about the first hit's normal and cast again
+    (-1 where it leaves the scene)."""
+    origin, dirs, _ = pixel_rays(renderer.rig, 0)
+    sel = mirror.ravel()
+    first = renderer.caster.cast(origin, dirs[sel])
+    out = reflect(dirs[sel], first.normal)
+    return renderer.caster.cast(origin + dirs[sel] * first.t[:, None] + 1e-4 * out, out).index
+
+
 @pytest.mark.parametrize("case", reflective(default_rig(64, 48), 0), ids=lambda c: c.name)
 def test_reflective_suite_mirrors_reflect_textured_surroundings(case):
     """Every mirror pixel's reflection ends on a textured surface, most of them on the
@@ -54,11 +65,7 @@ def test_reflective_suite_mirrors_reflect_textured_surroundings(case):
     names = [o.name for o in spec.objects]
     mirror = truth.instance == names.index("mirror") + 1
     assert mirror.sum() > 50 and truth.layer2.valid[mirror].all()
-    origin, dirs, _ = pixel_rays(renderer.rig, 0)
-    sel = mirror.ravel()
-    first = renderer.caster.cast(origin, dirs[sel])
-    out = reflect(dirs[sel], first.normal)
-    seen = renderer.caster.cast(origin + dirs[sel] * first.t[:, None] + 1e-4 * out, out).index
+    seen = reflected_index(renderer, mirror)
     assert np.all(seen >= 0)
     assert all(spec.objects[i].material.texture is not None for i in np.unique(seen))
     assert np.mean([names[i].startswith("surround_") for i in seen]) > 0.5
