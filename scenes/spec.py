@@ -399,8 +399,9 @@ Texture = Annotated[NoiseTexture | CheckerTexture | StripesTexture | WoodTexture
 Repeat = Annotated[float, Field(gt=0, le=10000)]
 
 
-class MaterialSpec(Strict):
-    """Principled material parameters shared by every backend (all in [0, 1] but ior)."""
+class MaterialSpec(OmitsNone):
+    """Principled material parameters shared by every backend (all in [0, 1] but ior and
+    bump)."""
 
     base_color: RGB = Field(default_factory=lambda: [0.8, 0.8, 0.8])
     roughness: Unit = 0.5
@@ -417,6 +418,21 @@ class MaterialSpec(Strict):
     #: its largest extent, so a 40 m road with ``texture_repeat: 10`` shows one copy of
     #: the bitmap every 4 m; a 6 x 3 m wall rectangle with ``[3, 1.5]`` one every 2 m.
     texture_repeat: Repeat | Annotated[list[Repeat], Field(min_length=2, max_length=2)] = 1.0
+    #: Relief (metres) of a bump map made from the texture: the surface is shaded as if
+    #: displaced along its normal by ``bump`` times the texture's luminance (Rec. 709
+    #: weights of its linear RGB, base colour included), so dark texels are hollows and
+    #: bright ones ridges. Shading normals only: the geometry, and with it the ground
+    #: truth, stays as it is. None: no bump. Needs a texture and an opaque or solid
+    #: surface (a thin pane shows no texture).
+    bump: Annotated[float, Field(gt=0, le=1.0)] | None = None
+
+    OMIT_NONE = ("bump",)
+
+    @model_validator(mode="after")
+    def _bump_on_a_texture(self) -> MaterialSpec:
+        if self.bump is not None and (self.texture is None or self.thin):
+            raise ValueError("bump needs a texture on a surface that is not a thin pane")
+        return self
 
     @property
     def repeat_uv(self) -> tuple[float, float]:

@@ -95,6 +95,22 @@ def test_pool_draws_are_seeded_recorded_and_change_only_textures(config):
     assert len(chosen) > 1  # the draw depends on the sample
 
 
+def test_photo_scales_are_drawn_in_the_pools_scale_range(config):
+    cfg = load_family_config(config)
+    narrow = cfg.model_copy(update={"textures": cfg.textures.model_copy(
+        update={"scale": {"low": 0.15, "high": 0.2}})})
+    narrow = type(cfg).model_validate(narrow.model_dump())
+    scales = [o.material.texture.scale for index in range(3)
+              for o in sample_scene(narrow, seed=7, index=index)[0].objects
+              if o.material.texture is not None and o.material.texture.type == "image"]
+    assert scales and all(0.15 <= s <= 0.2 for s in scales)
+    bad = config.with_name("bad.yaml")  # beside it: its pool folder resolves
+    bad.write_text(config.read_text().replace("probability: 1.0}",
+                                              "probability: 1.0, scale: [0.5, 20]}"))
+    with pytest.raises(SpecError, match=r"textures\.scale: .*must lie inside \[0, 16\]"):
+        load_family_config(bad)
+
+
 def test_pool_corpus_is_byte_identical_checked_resumed_and_rerenders(tmp_path, config):
     a, b = tmp_path / "a", tmp_path / "b"
     assert generate(config, a, 2, seed=5)["done"] == 2

@@ -12,7 +12,7 @@ weather: {fog: 0.15, fog_density: [0.01, 0.06], rain: 0.2, snow: 0.1, night: 0.1
 sensor: {metering: auto, key: [0.12, 0.22], exposure_ev: [-0.3, 0.3], deliberate_exposure: 0.04,
          white_balance_jitter: 0.05, noise: 1.0, full_well: [14000, 52000],
          read_noise: [0.0003, 0.0012], heavy_noise: 0.05, vignetting: [0.0, 0.4],
-         left_right_asymmetry: 0.3, camera_mismatch_gain: 0.14,
+         left_right_asymmetry: 0.3, camera_mismatch_gain: 0.18,
          camera_mismatch_colour: 0.05, jpeg: 0.15}
 # Road: lanes per direction, lane and sidewalk widths (m); parking per side (weights),
 # parked cars per parking side, angled parking at parking_angle_deg to the kerb; car
@@ -58,6 +58,10 @@ miscalibration: {probability: 0.2, roll: [-0.1, 0.1], pitch: [-0.15, 0.15], yaw:
 # wavelet noise estimate counts as noise, leaves noise sigma inside the real range; the
 # twin cameras differ a little more in gain and colour (docs/realism.md, issue 25)
 textures: {pool: "builtin:environments", probability: 0.9}
+# bump maps from the texture on 80 % of the textured surfaces (not panes or particles; their
+# own random stream, so geometry, textures and ground truth are as without): relief of
+# 4-16 texels per unit of luminance, shading that moves with the light (docs/scenes.md)
+bump: {probability: 0.8, strength: [4.0, 16.0]}
 # half the samples lit by an HDR map instead of the sun-sky or overcast sky: real skies in
 # the glass, puddles and wet road
 environments: {probability: 0.5, maps: [city, courtyard, forest, sunrise, sunset]}

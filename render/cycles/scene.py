@@ -20,6 +20,8 @@ Materials (the Principled BSDF of Blender 5):
                  image row 0 at v = 0, as Mitsuba's bitmap reads it), photographs of
                  ``image`` textures included (resolved from the scene's folder)
     roughness, metallic, transmission -> Roughness, Metallic, Transmission Weight
+    bump         Bump node (Strength 1, Distance = ``bump``) on the texture's luminance
+                 into Normal: Mitsuba's ``bumpmap`` model (height along the normal)
     opaque       IOR 1.5 and Specular IOR Level = ``specular`` (F0 = 0.08 * specular,
                  Mitsuba's principled definition)
     transmissive IOR = ``ior``, IOR Level 0.5
@@ -202,6 +204,18 @@ def _texture_node(bpy, nodes, image: np.ndarray, name: str):
     return node
 
 
+def _bump(nodes, links, colour, relief: float):
+    """Normal socket of a Bump node whose height is ``relief`` metres times the
+    luminance (RGB to BW, Rec. 709 in a linear Rec. 709 scene) of ``colour``."""
+    grey = nodes.new("ShaderNodeRGBToBW")
+    links.new(colour, grey.inputs["Color"])
+    bump = nodes.new("ShaderNodeBump")
+    bump.inputs["Strength"].default_value = 1.0
+    bump.inputs["Distance"].default_value = relief
+    links.new(grey.outputs["Val"], bump.inputs["Height"])
+    return bump.outputs["Normal"]
+
+
 def material(bpy, m: MaterialSpec, name: str, assets: SampleAssets,
              field: str = "material"):
     """The Blender material of the shared material model (see the module docstring);
@@ -215,8 +229,10 @@ def material(bpy, m: MaterialSpec, name: str, assets: SampleAssets,
     if tex is None:
         bsdf.inputs["Base Color"].default_value = (*_rgb(m.base_color), 1.0)
     else:
-        links.new(_texture_node(bpy, nodes, tex, f"{name}.texture").outputs["Color"],
-                  bsdf.inputs["Base Color"])
+        colour = _texture_node(bpy, nodes, tex, f"{name}.texture").outputs["Color"]
+        links.new(colour, bsdf.inputs["Base Color"])
+        if m.bump is not None:
+            links.new(_bump(nodes, links, colour, m.bump), bsdf.inputs["Normal"])
     bsdf.inputs["Roughness"].default_value = m.roughness
     bsdf.inputs["Metallic"].default_value = m.metallic
     bsdf.inputs["Transmission Weight"].default_value = m.transmission

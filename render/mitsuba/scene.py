@@ -22,6 +22,7 @@ import numpy as np
 from render.mitsuba.env import mitsuba
 from render.rig import StereoRig
 from render.sample_assets import SampleAssets
+from scenes.colour import LUMA
 from scenes.errors import SpecError
 from scenes.placement import facing_camera
 from scenes.spec import (
@@ -103,7 +104,9 @@ def bsdf_dict(m: MaterialSpec, assets: SampleAssets, bitmaps: dict | None = None
     and Fresnel reflection at ``ior``: what ``principled`` gives at its narrowest lobe,
     as a delta BSDF that the path tracer samples without shadow rays (``reference``:
     ``principled`` as before, the mapping the tests compare with).
-    Everything else is ``principled``.
+    Everything else is ``principled``, inside a ``bumpmap`` where ``m.bump`` is set: its
+    height is the texture's luminance (a one-channel bitmap, the same lookup) times
+    ``m.bump`` metres along the normal, the shading frame tilted by its gradient.
     ``bitmaps`` (:meth:`SampleAssets.texture_key` -> ``mi.Bitmap``) shares one bitmap
     between the objects and the scenes of a sample that have the same texture (whatever
     their ``texture_repeat``, which is the lookup's ``to_uv`` scale: meshes take it into
@@ -119,11 +122,7 @@ def bsdf_dict(m: MaterialSpec, assets: SampleAssets, bitmaps: dict | None = None
     key = assets.texture_key(m)
     if key is not None and key not in bitmaps:
         bitmaps[key] = mi.Bitmap(assets.texture(m, field))
-    base = (_spectrum(m.base_color) if key is None else
-            {"type": "bitmap", "bitmap": bitmaps[key], "raw": True, "filter_type": "bilinear",
-             "wrap_mode": "repeat"})
-    if key is not None and m.repeat_uv != (1.0, 1.0):
-        base["to_uv"] = mi.ScalarTransform4f().scale([*m.repeat_uv, 1.0])
+    base = _spectrum(m.base_color) if key is None else _lookup(m, bitmaps[key])
     out = {
         "type": "principled",
         "base_color": base,
@@ -135,10 +134,28 @@ def bsdf_dict(m: MaterialSpec, assets: SampleAssets, bitmaps: dict | None = None
     # IOR, opaque ones by the specular level (the two are tied by Fresnel at normal
     # incidence in the principled model).
     if m.transmission > 0.0:
-        out["eta"] = m.ior
-        return out  # refraction needs both sides distinct
-    out["specular"] = m.specular
-    return {"type": "twosided", "bsdf": out}  # opaque surfaces look the same from behind
+        out["eta"] = m.ior  # refraction needs both sides distinct
+    else:
+        out["specular"] = m.specular
+        out = {"type": "twosided", "bsdf": out}  # opaque surfaces look the same from behind
+    if m.bump is None:
+        return out
+    height = f"height {key}"
+    if height not in bitmaps:
+        luma = assets.texture(m, field) @ LUMA.astype(np.float32)
+        bitmaps[height] = mi.Bitmap(luma[..., None].astype(np.float32))
+    # outside the twosided wrapper, so that a back face's frame is tilted before the flip
+    return {"type": "bumpmap", "height": _lookup(m, bitmaps[height]), "scale": m.bump,
+            "bsdf": out}
+
+
+def _lookup(m: MaterialSpec, bitmap) -> dict:
+    """A bilinear, repeating ``bitmap`` texture of ``bitmap`` at ``m``'s repeat."""
+    out = {"type": "bitmap", "bitmap": bitmap, "raw": True, "filter_type": "bilinear",
+           "wrap_mode": "repeat"}
+    if m.repeat_uv != (1.0, 1.0):
+        out["to_uv"] = mitsuba().ScalarTransform4f().scale([*m.repeat_uv, 1.0])
+    return out
 
 
 #: The BSDF of every surface of a geometry-only scene (the ground truth reads no BSDF).

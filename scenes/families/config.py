@@ -461,11 +461,15 @@ class TexturePool(Strict):
     ``builtin:environments``, ``builtin:photos``), stored as written
     and read from its cache folder (:attr:`folder`). ``probability``: the chance that
     each textured diffuse or glossy surface of a sample shows a photo of the pool, none
-    twice in a sample, instead of its procedural texture.
+    twice in a sample, instead of its procedural texture; ``scale``: how much of a
+    surface one copy of a photo spans.
     """
 
     pool: str = Field(min_length=1)
     probability: Prob = 0.5
+    #: Range (UV units, drawn log-uniform) of the span of one copy of a photo: one UV
+    #: unit is a primitive's full parameter range or a mesh's largest extent.
+    scale: Annotated[PositiveRange, AfterValidator(_inside(0.0, 16.0))] = _range(0.3, 1.5)
 
     @property
     def folder(self) -> str:
@@ -530,12 +534,24 @@ class CameraSource(Strict):
     sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
 
 
+class BumpDraw(Strict):
+    """``bump``: bump maps made from the texture on the families' textured surfaces
+    (docs/scenes.md, "Bump maps"; ``MaterialSpec.bump``). ``probability``: the chance that
+    each textured surface that is not a thin pane or a particle gets one; ``strength``:
+    its relief in texels of that surface's texture bitmap per unit of luminance, drawn
+    log-uniformly, so that a luminance step of 0.1 between neighbouring texels tilts the
+    normal by about atan(0.1 * strength) whatever the surface's size."""
+
+    probability: Prob = 0.5
+    strength: Annotated[PositiveRange, AfterValidator(_inside(0.0, 100.0))] = _range(1.0, 4.0)
+
+
 class FamilyConfig(OmitsNone):
     """One family's sampling ranges (see docs/scenes.md). ``miscalibration``,
-    ``textures`` and ``environments`` (optional, left out of the resolved config when
-    absent) sample miscalibrated rigs, photographs from a texture pool and HDR
-    environment maps; ``camera`` (likewise) records the fitted camera whose ``rig`` and
-    ``sensor`` replaced the family's (scenes/families/camera.py)."""
+    ``textures``, ``environments`` and ``bump`` (optional, left out of the resolved
+    config when absent) sample miscalibrated rigs, photographs from a texture pool, HDR
+    environment maps and bump maps; ``camera`` (likewise) records the fitted camera
+    whose ``rig`` and ``sensor`` replaced the family's (scenes/families/camera.py)."""
 
     family: Literal["flying", "street", "indoor"]
     rig: RigRanges = Field(default_factory=RigRanges)
@@ -554,7 +570,8 @@ class FamilyConfig(OmitsNone):
     textures: TexturePool | None = None
     environments: EnvironmentDraw | None = None
     camera: CameraSource | None = None
-    OMIT_NONE = ("miscalibration", "textures", "environments", "camera")
+    bump: BumpDraw | None = None
+    OMIT_NONE = ("miscalibration", "textures", "environments", "camera", "bump")
 
     @model_validator(mode="after")
     def _reachable_depths(self) -> FamilyConfig:

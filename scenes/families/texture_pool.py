@@ -17,9 +17,6 @@ from scenes.spec import ObjectSpec
 
 #: Third seed word of the pool's generator (the sampler's is ``[seed, index]``).
 POOL_STREAM = 1
-#: Range (UV units, drawn log-uniform) of the span of one copy of a photo: one UV unit
-#: is a primitive's full parameter range or a mesh's largest extent.
-PHOTO_SCALE = (0.3, 1.5)
 #: Range of the grey base colour a photo is multiplied by (its overall reflectance).
 PHOTO_GREY = (0.7, 1.0)
 
@@ -36,8 +33,9 @@ def draw_pool_textures(objects: list[ObjectSpec], pool: TexturePool, rng: np.ran
                        ) -> list[dict]:
     """Give each surface that :func:`takes_photo`, with probability ``pool.probability``,
     a photo of the pool that no other object of the sample shows (while unused ones
-    remain), at a random scale and rotation, on a grey base colour, sometimes with a
-    colour jitter. Replaces those objects of ``objects`` (the list is edited in place).
+    remain), at a random scale (log-uniform in ``pool.scale``) and rotation, on a grey
+    base colour, sometimes with a colour jitter. Replaces those objects of ``objects``
+    (the list is edited in place).
 
     Returns one record per photo placed: ``object`` (name), ``source`` (the pool file),
     ``sha256`` (of its bytes) and ``file`` (the copy in the sample folder,
@@ -52,7 +50,7 @@ def draw_pool_textures(objects: list[ObjectSpec], pool: TexturePool, rng: np.ran
         path = images[unused.pop(int(rng.integers(len(unused))))]
         digest = file_sha256(path)
         tex = {"type": "image", "path": str(path), "sha256": digest,
-               "scale": float(np.exp(rng.uniform(*np.log(PHOTO_SCALE)))),
+               "scale": float(np.exp(rng.uniform(np.log(pool.scale.low), np.log(pool.scale.high)))),
                "rotation": float(rng.uniform(-180.0, 180.0))}
         if rng.random() < HSV_SHARE:
             tex["hsv"] = random_hsv(rng)
