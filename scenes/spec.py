@@ -185,12 +185,37 @@ class HSVJitter(Strict):
     seed: Seed = 0
 
 
-class TextureBase(Strict):
+class Grain(Strict):
+    """Fine detail of a texture down to its texels: the image (after ``hsv``) times
+    ``1 + amplitude (2 n - 1)``, n the multi-octave value noise (``seed``) whose coarsest
+    period is ``period`` UV units and whose octaves halve it down to two texels of the
+    texture's ``resolution`` (:func:`grain_octaves`), each weighing ``persistence`` times
+    the one before: the brightness variation of real paint, plastic, paper and stone at
+    the pixel scale, which a pattern's few octaves lack."""
+
+    amplitude: float = Field(default=0.2, gt=0, le=1)
+    period: float = Field(default=0.0625, gt=0, le=1)
+    persistence: float = Field(default=0.7, gt=0, le=1)
+    seed: Seed = 0
+
+
+def grain_octaves(grain: Grain, resolution: int) -> int:
+    """Octaves of ``grain`` on a ``resolution``-texel bitmap: the coarsest period
+    ``grain.period`` halved until it is two texels (at least one octave)."""
+    texels = grain.period * resolution
+    return max(1, int(np.floor(np.log2(texels / 2.0))) + 1) if texels > 2.0 else 1
+
+
+class TextureBase(OmitsNone):
     """What every texture has: its bitmap size ``resolution`` (texels per side over UV
-    [0, 1]^2) and an optional colour-space jitter ``hsv``."""
+    [0, 1]^2), an optional colour-space jitter ``hsv`` and optional fine ``grain``
+    (left out of the dump when absent)."""
 
     resolution: int = Field(default=512, ge=8, le=8192)
     hsv: HSVJitter | None = None
+    grain: Grain | None = None
+
+    OMIT_NONE = ("grain",)
 
 
 class NoiseTexture(TextureBase):
@@ -420,18 +445,21 @@ class MaterialSpec(OmitsNone):
     texture_repeat: Repeat | Annotated[list[Repeat], Field(min_length=2, max_length=2)] = 1.0
     #: Relief (metres) of a bump map made from the texture: the surface is shaded as if
     #: displaced along its normal by ``bump`` times the texture's luminance (Rec. 709
-    #: weights of its linear RGB, base colour included), so dark texels are hollows and
-    #: bright ones ridges. Shading normals only: the geometry, and with it the ground
-    #: truth, stays as it is. None: no bump. Needs a texture and an opaque or solid
-    #: surface (a thin pane shows no texture).
+    #: weights of its linear RGB, base colour included), so that seen from the side its
+    #: normal points to, dark texels are hollows and bright ones ridges (one sheet: from
+    #: behind, the other way round). Shading normals only: the geometry, and with it the
+    #: ground truth, stays as it is. None: no bump. Needs a texture, and a surface that
+    #: is not a thin pane (``thin`` and transmissive: it shows no texture).
     bump: Annotated[float, Field(gt=0, le=1.0)] | None = None
 
     OMIT_NONE = ("bump",)
 
     @model_validator(mode="after")
     def _bump_on_a_texture(self) -> MaterialSpec:
-        if self.bump is not None and (self.texture is None or self.thin):
-            raise ValueError("bump needs a texture on a surface that is not a thin pane")
+        if self.bump is not None and self.texture is None:
+            raise ValueError("bump needs a texture (its luminance is the height)")
+        if self.bump is not None and self.thin and self.transmission > 0.0:
+            raise ValueError("bump on a thin pane, which shows no texture")
         return self
 
     @property

@@ -37,8 +37,12 @@ from scenes.spec import (
     VoronoiTexture,
     WarpedTexture,
     WoodTexture,
+    grain_octaves,
 )
 
+#: Second seed word of a texture's grain (its first is the grain's ``seed``), so that
+#: grain and a pattern with the same seed draw different lattices.
+GRAIN_SALT = 0x6772
 #: Texels per block of rows over which value noise sums its octaves (a block's two
 #: float64 buffers stay in the CPU cache).
 NOISE_BLOCK = 1 << 15
@@ -75,15 +79,16 @@ def _octave_rows(res: int, cells: int, rng: np.random.Generator) -> tuple:
     return rows, j[:res], j[res:], g[:, None], f[:, None]
 
 
-def value_noise(res: int, period: float, octaves: int, rng: np.random.Generator) -> np.ndarray:
+def value_noise(res: int, period: float, octaves: int, rng: np.random.Generator,
+                persistence: float = 0.5) -> np.ndarray:
     """Tileable multi-octave value noise in [0, 1], shape (res, res), float64.
 
-    ``period`` is the coarsest lattice spacing in UV units; each octave halves it and
-    halves its weight. Interpolation is smoothstep-bilinear on a periodic lattice: texel
-    (y, x) of an octave is ``(L[j0, k0] (1 - fx) + L[j0, k1] fx) (1 - fy) + (L[j1, k0]
-    (1 - fx) + L[j1, k1] fx) fy`` with lattice L, cells (j0, k0) below it, j1 = j0 + 1 and
-    k1 = k0 + 1 (mod cells) and fx, fy the smoothstep of its offsets; the noise is the
-    sum of ``0.5**octave`` times the octaves, in octave order, over the sum of weights.
+    ``period`` is the coarsest lattice spacing in UV units; each octave halves it and multiplies its
+    weight by ``persistence``. Interpolation is smoothstep-bilinear on a periodic lattice: texel (y,
+    x) of an octave is ``(L[j0, k0] (1 - fx) + L[j0, k1] fx) (1 - fy) + (L[j1, k0] (1 - fx) + L[j1,
+    k1] fx) fy`` with lattice L, cells (j0, k0) below it, j1 = j0 + 1 and k1 = k0 + 1 (mod cells)
+    and fx, fy the smoothstep of its offsets; the noise is the sum of ``persistence**octave`` times
+    the octaves, in octave order, over the sum of weights.
 
     The u pass runs once per octave on lattice rows (:func:`_octave_rows`); the v pass
     and the sum then run over blocks of :data:`NOISE_BLOCK` texels, all octaves per
@@ -94,7 +99,7 @@ def value_noise(res: int, period: float, octaves: int, rng: np.random.Generator)
     for octave in range(octaves):
         cells = max(1, round(1.0 / (period / 2**octave)))
         octaves_u.append(_octave_rows(res, cells, rng))
-        weights.append(0.5**octave)
+        weights.append(persistence**octave)
     total = np.zeros((res, res))
     step = max(1, NOISE_BLOCK // res)
     near, far = np.empty((step, res)), np.empty((step, res))
@@ -483,11 +488,22 @@ def hsv_jitter(img: np.ndarray, jitter: HSVJitter) -> np.ndarray:
                       np.clip(v * jitter.value, 0.0, 1.0))
 
 
+def finished(img: np.ndarray, tex) -> np.ndarray:
+    """(3, res, res) image ``img`` of texture ``tex`` with its ``hsv`` jitter, then its
+    ``grain`` (:class:`scenes.spec.Grain`), applied."""
+    img = img if tex.hsv is None else hsv_jitter(img, tex.hsv)
+    if tex.grain is None:
+        return img
+    g = tex.grain
+    n = value_noise(img.shape[-1], g.period, grain_octaves(g, img.shape[-1]),
+                    np.random.default_rng([g.seed, GRAIN_SALT]), g.persistence)
+    return img * _modulation(n, g.amplitude)
+
+
 def pattern_image(tex, base: np.ndarray) -> np.ndarray:
     """(3, res, res) float64 image of a procedural texture spec (any kind but ``image``)
-    over base colour ``base`` (3,), its ``hsv`` jitter applied."""
-    img = _pattern(tex, base)
-    return img if tex.hsv is None else hsv_jitter(img, tex.hsv)
+    over base colour ``base`` (3,), its ``hsv`` jitter and ``grain`` applied."""
+    return finished(_pattern(tex, base), tex)
 
 
 def _pattern(tex, base: np.ndarray) -> np.ndarray:
@@ -553,8 +569,7 @@ def texture_image(material: MaterialSpec, base_dir: Path | None = None,
         return None
     base = np.asarray(material.base_color, dtype=np.float64)
     if isinstance(tex, ImageTexture):
-        img = photo_image(tex, base, base_dir, f"{field}.texture")
-        img = img if tex.hsv is None else hsv_jitter(img, tex.hsv)
+        img = finished(photo_image(tex, base, base_dir, f"{field}.texture"), tex)
     else:
         img = pattern_image(tex, base)
     out = np.empty((*img.shape[1:], 3), np.float32)

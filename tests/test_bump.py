@@ -24,6 +24,7 @@ from render.mitsuba.renderer import MitsubaRenderer
 from render.pipeline import ground_truth
 from render.sample_assets import SampleAssets
 from scenes.colour import linear_to_srgb
+from scenes.errors import SpecError
 from scenes.spec import SceneSpec
 
 HALF = 0.25  # the rectangle's half size (m): it spans 2 * HALF along u
@@ -94,15 +95,23 @@ def test_bump_leaves_the_ground_truth_bit_identical(tmp_path):
 @pytest.mark.parametrize("material, message", [
     ({"bump": 0.01}, "bump needs a texture"),
     ({"bump": 0.01, "thin": True, "transmission": 1.0,
-      "texture": {"type": "checker", "scale": 0.1}}, "bump needs a texture"),
-    ({"bump": -0.01, "texture": {"type": "checker", "scale": 0.1}}, "bump"),
-    ({"bump": 2.0, "texture": {"type": "checker", "scale": 0.1}}, "bump"),
+      "texture": {"type": "checker", "scale": 0.1}}, "bump on a thin pane"),
+    ({"bump": -0.01, "texture": {"type": "checker", "scale": 0.1}}, "greater than 0"),
+    ({"bump": 2.0, "texture": {"type": "checker", "scale": 0.1}}, "less than or equal to 1"),
 ])
-def test_bad_bump_is_refused(material, message):
+def test_bad_bump_is_one_error_line(material, message):
     data = scene_dict(rig_dict(), [{"name": "a", "shape": {"type": "rectangle"},
                                     "material": material}])
-    with pytest.raises(Exception, match=message):
+    with pytest.raises(SpecError, match=rf"objects\[0\]\.material.*{message}") as err:
         SceneSpec.from_dict(data)
+    assert "\n" not in str(err.value)
+
+
+def test_an_opaque_thin_surface_takes_a_bump():
+    material = {"bump": 0.01, "thin": True, "texture": {"type": "checker", "scale": 0.1}}
+    data = scene_dict(rig_dict(), [{"name": "a", "shape": {"type": "rectangle"},
+                                    "material": material}])
+    assert SceneSpec.from_dict(data).objects[0].material.bump == 0.01
 
 
 def test_scene_without_bump_dumps_as_before():
@@ -116,11 +125,12 @@ def test_scene_without_bump_dumps_as_before():
 
 
 @pytest.mark.bpy
-def test_cycles_bump_matches_mitsuba(tmp_path):
+@pytest.mark.parametrize("back", [False, True], ids=["front face", "back face"])
+def test_cycles_bump_matches_mitsuba(tmp_path, back):
     from render.cycles.renderer import CyclesRenderer
 
     def both(turn, bump):
-        spec = _scene(tmp_path, turn, bump)
+        spec = _scene(tmp_path, turn, bump, back)
         return [_patch_mean(r(spec, SampleAssets(tmp_path)).render_view(0, SPP))
                 for r in (CyclesRenderer, MitsubaRenderer)]
 

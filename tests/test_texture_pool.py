@@ -107,7 +107,7 @@ def test_photo_scales_are_drawn_in_the_pools_scale_range(config):
     bad = config.with_name("bad.yaml")  # beside it: its pool folder resolves
     bad.write_text(config.read_text().replace("probability: 1.0}",
                                               "probability: 1.0, scale: [0.5, 20]}"))
-    with pytest.raises(SpecError, match=r"textures\.scale: .*must lie inside \[0, 16\]"):
+    with pytest.raises(SpecError, match=r"textures\.scale: .*must lie inside \(0, 16\]"):
         load_family_config(bad)
 
 

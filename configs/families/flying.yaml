@@ -26,11 +26,14 @@ miscalibration: {probability: 0.2, roll: [-0.1, 0.1], pitch: [-0.15, 0.15], yaw:
 # scikit-image's photographs on 90 % of the textured diffuse and glossy surfaces (none
 # twice in a sample; their own random stream, so geometry and lights are as without):
 # texture down to the pixel that procedural patterns lack (docs/realism.md, issue 25);
-# one copy of a photo spans 0.15-0.8 of a surface, so that it is seen at its own detail
-textures: {pool: "builtin:scikit-image", probability: 0.9, scale: [0.15, 0.8]}
-# bump maps from the texture on 80 % of the textured surfaces (not panes or particles; their
-# own random stream, so geometry, textures and ground truth are as without): relief of
-# 4-16 texels per unit of luminance, shading that moves with the light (docs/scenes.md)
+# one copy of a photo spans 0.2-1 of a surface, less magnified than the default 0.3-1.5
+textures: {pool: "builtin:scikit-image", probability: 0.9, scale: [0.2, 1.0]}
+# fine grain down to the texel on 80 % of the procedural textures (photographs have their
+# own), then bump maps from the texture on 80 % of the textured surfaces (neither on panes,
+# particles or wires; streams of their own, so geometry, lights and ground truth are as
+# without): relief of 4-16 texels per unit of luminance, shading that moves with the light
+# (docs/scenes.md, "Surface detail")
+grain: {probability: 0.8, amplitude: [0.15, 0.4], period: [0.02, 0.08]}
 bump: {probability: 0.8, strength: [4.0, 16.0]}
 # half the samples lit by an HDR map (all eight built-in ones) instead of the constant
 # ambient: real light in the objects' reflections

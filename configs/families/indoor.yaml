@@ -8,7 +8,7 @@ denoise: oidn               # OIDN at 16 spp beats raw 32 spp (docs/realism.md, 
 max_depth: 8
 materials: {textured: 0.8, specular: 0.2, transparent: 0.15}
 weather: {fog: 0.0, rain: 0.0, snow: 0.0, night: 0.1, droplets: 0.0}
-sensor: {metering: auto, key: [0.15, 0.25], metering_clip: 0.02, exposure_ev: [-0.3, 0.3],
+sensor: {metering: auto, key: [0.2, 0.32], metering_clip: 0.04, exposure_ev: [-0.3, 0.3],
          deliberate_exposure: 0.04, white_balance_jitter: 0.08, noise: 1.0, full_well: [16000, 64000],
          read_noise: [0.0003, 0.0012], heavy_noise: 0.05, vignetting: [0.0, 0.3],
          left_right_asymmetry: 0.3, camera_mismatch_gain: 0.08,
@@ -45,12 +45,15 @@ miscalibration: {probability: 0.2, roll: [-0.1, 0.1], pitch: [-0.15, 0.15], yaw:
                  focal_scale: [-0.003, 0.003], cy_offset: [-1.0, 1.0]}
 
 # scikit-image's photographs on 90 % of the textured diffuse and glossy surfaces, as in
-# flying; with 15 % textureless rooms, a brighter key and lamps allowed to clip (2 % of the
+# flying; with 15 % textureless rooms, a brighter key and lamps allowed to clip (4 % of the
 # pixels), rooms reach a real room photograph's texture and level (docs/realism.md)
 textures: {pool: "builtin:scikit-image", probability: 0.9}
-# bump maps from the texture on 80 % of the textured surfaces (not panes or particles; their
-# own random stream, so geometry, textures and ground truth are as without): relief of
-# 4-16 texels per unit of luminance, shading that moves with the light (docs/scenes.md)
+# fine grain down to the texel on 80 % of the procedural textures (photographs have their
+# own), then bump maps from the texture on 80 % of the textured surfaces (neither on panes,
+# particles or wires; streams of their own, so geometry, lights and ground truth are as
+# without): relief of 4-16 texels per unit of luminance, shading that moves with the light
+# (docs/scenes.md, "Surface detail")
+grain: {probability: 0.8, amplitude: [0.15, 0.4], period: [0.02, 0.08]}
 bump: {probability: 0.8, strength: [4.0, 16.0]}
 # half the samples with an HDR map outside (the five daylight ones) instead of the
 # constant ambient: real views through the windows, in mirrors and glass

@@ -58,9 +58,12 @@ miscalibration: {probability: 0.2, roll: [-0.1, 0.1], pitch: [-0.15, 0.15], yaw:
 # wavelet noise estimate counts as noise, leaves noise sigma inside the real range; the
 # twin cameras differ a little more in gain and colour (docs/realism.md, issue 25)
 textures: {pool: "builtin:environments", probability: 0.9}
-# bump maps from the texture on 80 % of the textured surfaces (not panes or particles; their
-# own random stream, so geometry, textures and ground truth are as without): relief of
-# 4-16 texels per unit of luminance, shading that moves with the light (docs/scenes.md)
+# fine grain down to the texel on 80 % of the procedural textures (photographs have their
+# own), then bump maps from the texture on 80 % of the textured surfaces (neither on panes,
+# particles or wires; streams of their own, so geometry, lights and ground truth are as
+# without): relief of 4-16 texels per unit of luminance, shading that moves with the light
+# (docs/scenes.md, "Surface detail")
+grain: {probability: 0.8, amplitude: [0.15, 0.4], period: [0.02, 0.08]}
 bump: {probability: 0.8, strength: [4.0, 16.0]}
 # half the samples lit by an HDR map instead of the sun-sky or overcast sky: real skies in
 # the glass, puddles and wet road

@@ -206,7 +206,9 @@ def _texture_node(bpy, nodes, image: np.ndarray, name: str):
 
 def _bump(nodes, links, colour, relief: float):
     """Normal socket of a Bump node whose height is ``relief`` metres times the
-    luminance (RGB to BW, Rec. 709 in a linear Rec. 709 scene) of ``colour``."""
+    luminance (RGB to BW, Rec. 709 in a linear Rec. 709 scene) of ``colour``: one
+    displaced sheet seen from both sides, as Mitsuba's ``bumpmap`` (tests/test_bump.py
+    renders both faces in both backends)."""
     grey = nodes.new("ShaderNodeRGBToBW")
     links.new(colour, grey.inputs["Color"])
     bump = nodes.new("ShaderNodeBump")

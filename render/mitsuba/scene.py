@@ -105,8 +105,8 @@ def bsdf_dict(m: MaterialSpec, assets: SampleAssets, bitmaps: dict | None = None
     as a delta BSDF that the path tracer samples without shadow rays (``reference``:
     ``principled`` as before, the mapping the tests compare with).
     Everything else is ``principled``, inside a ``bumpmap`` where ``m.bump`` is set: its
-    height is the texture's luminance (a one-channel bitmap, the same lookup) times
-    ``m.bump`` metres along the normal, the shading frame tilted by its gradient.
+    height is ``m.bump`` metres times the texture's luminance (a one-channel bitmap, the
+    same lookup) along the front normal, the shading frame tilted by its gradient.
     ``bitmaps`` (:meth:`SampleAssets.texture_key` -> ``mi.Bitmap``) shares one bitmap
     between the objects and the scenes of a sample that have the same texture (whatever
     their ``texture_repeat``, which is the lookup's ``to_uv`` scale: meshes take it into
@@ -140,12 +140,14 @@ def bsdf_dict(m: MaterialSpec, assets: SampleAssets, bitmaps: dict | None = None
         out = {"type": "twosided", "bsdf": out}  # opaque surfaces look the same from behind
     if m.bump is None:
         return out
-    height = f"height {key}"
+    # the relief is in the height bitmap's data, not in bumpmap's scale, which is a
+    # constant of its code: one scale per material would make each its own kernel function
+    height = f"height {m.bump!r} {key}"
     if height not in bitmaps:
-        luma = assets.texture(m, field) @ LUMA.astype(np.float32)
-        bitmaps[height] = mi.Bitmap(luma[..., None].astype(np.float32))
+        relief = assets.texture(m, field) @ (m.bump * LUMA).astype(np.float32)
+        bitmaps[height] = mi.Bitmap(relief[..., None].astype(np.float32))
     # outside the twosided wrapper, so that a back face's frame is tilted before the flip
-    return {"type": "bumpmap", "height": _lookup(m, bitmaps[height]), "scale": m.bump,
+    return {"type": "bumpmap", "height": _lookup(m, bitmaps[height]), "scale": 1.0,
             "bsdf": out}
 
 

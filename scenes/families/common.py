@@ -20,6 +20,11 @@ def uniform(r: Range, rng: np.random.Generator) -> float:
     return float(rng.uniform(r.low, r.high))
 
 
+def log_uniform(r: Range, rng: np.random.Generator) -> float:
+    """A draw whose logarithm is uniform over ``[log r.low, log r.high]`` (``r.low > 0``)."""
+    return float(np.exp(rng.uniform(np.log(r.low), np.log(r.high))))
+
+
 def integer(r: Range, rng: np.random.Generator) -> int:
     return int(rng.integers(int(r.low), int(r.high) + 1))
 
@@ -42,9 +47,8 @@ def environment_light(cfg: FamilyConfig, rng: np.random.Generator) -> dict | Non
     if env is None or rng.random() >= env.probability:
         return None
     name = env.maps[int(rng.integers(len(env.maps)))]
-    lo, hi = np.log(env.intensity.low), np.log(env.intensity.high)
     return {"type": "envmap", "builtin": name, "rotation": float(rng.uniform(0.0, 360.0)),
-            "intensity": float(np.exp(rng.uniform(lo, hi)))}
+            "intensity": log_uniform(env.intensity, rng)}
 
 
 def sample_rig(cfg: FamilyConfig, rng: np.random.Generator) -> RigSpec:

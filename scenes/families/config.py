@@ -45,6 +45,8 @@ from scenes.spec import (
     MAX_MISCALIBRATION_DEG,
     EnvmapLight,
     FogSpec,
+    Grain,
+    ImageTexture,
     RigSpec,
     SensorSpec,
     resolve_path,
@@ -450,7 +452,11 @@ class MiscalibrationRanges(Strict):
         default_factory=lambda: Range(low=-1.0, high=1.0))
 
 
-class TexturePool(Strict):
+#: The photo scale range of a texture pool without ``scale`` (UV units).
+PHOTO_SCALE = Range(low=0.3, high=1.5)
+
+
+class TexturePool(OmitsNone):
     """``textures``: photographs from a folder on the families' textured surfaces
     (docs/scenes.md, "Texture pools").
 
@@ -468,8 +474,10 @@ class TexturePool(Strict):
     pool: str = Field(min_length=1)
     probability: Prob = 0.5
     #: Range (UV units, drawn log-uniform) of the span of one copy of a photo: one UV
-    #: unit is a primitive's full parameter range or a mesh's largest extent.
-    scale: Annotated[PositiveRange, AfterValidator(_inside(0.0, 16.0))] = _range(0.3, 1.5)
+    #: unit is a primitive's full parameter range or a mesh's largest extent. None:
+    #: :data:`PHOTO_SCALE` (and the resolved config, so ``dataset.json``, as before).
+    scale: Annotated[PositiveRange, _like(ImageTexture, "scale")] | None = None
+    OMIT_NONE = ("scale",)
 
     @property
     def folder(self) -> str:
@@ -546,12 +554,24 @@ class BumpDraw(Strict):
     strength: Annotated[PositiveRange, AfterValidator(_inside(0.0, 100.0))] = _range(1.0, 4.0)
 
 
+class GrainDraw(Strict):
+    """``grain``: fine detail down to the texel on the families' procedural textures
+    (docs/scenes.md, "Surface detail"; :class:`scenes.spec.Grain`). ``probability``: the
+    chance that each procedural texture of a surface that is not a thin pane or a
+    particle gets it; ``amplitude`` (relative brightness swing) and ``period`` (UV units
+    of its coarsest octave) are drawn log-uniformly."""
+
+    probability: Prob = 0.5
+    amplitude: Annotated[PositiveRange, _like(Grain, "amplitude")] = _range(0.1, 0.3)
+    period: Annotated[PositiveRange, _like(Grain, "period")] = _range(0.03, 0.12)
+
+
 class FamilyConfig(OmitsNone):
-    """One family's sampling ranges (see docs/scenes.md). ``miscalibration``,
-    ``textures``, ``environments`` and ``bump`` (optional, left out of the resolved
-    config when absent) sample miscalibrated rigs, photographs from a texture pool, HDR
-    environment maps and bump maps; ``camera`` (likewise) records the fitted camera
-    whose ``rig`` and ``sensor`` replaced the family's (scenes/families/camera.py)."""
+    """One family's sampling ranges (see docs/scenes.md). ``miscalibration``, ``textures``,
+    ``environments``, ``grain`` and ``bump`` (optional, left out of the resolved config when absent)
+    sample miscalibrated rigs, photographs from a texture pool, HDR environment maps, fine grain and
+    bump maps; ``camera`` (likewise) records the fitted camera whose ``rig`` and ``sensor`` replaced
+    the family's (scenes/families/camera.py)."""
 
     family: Literal["flying", "street", "indoor"]
     rig: RigRanges = Field(default_factory=RigRanges)
@@ -570,8 +590,9 @@ class FamilyConfig(OmitsNone):
     textures: TexturePool | None = None
     environments: EnvironmentDraw | None = None
     camera: CameraSource | None = None
+    grain: GrainDraw | None = None
     bump: BumpDraw | None = None
-    OMIT_NONE = ("miscalibration", "textures", "environments", "camera", "bump")
+    OMIT_NONE = ("miscalibration", "textures", "environments", "camera", "grain", "bump")
 
     @model_validator(mode="after")
     def _reachable_depths(self) -> FamilyConfig:

@@ -17,6 +17,7 @@ from scenes.families.common import (
     environment_light,
     family_scene,
     integer,
+    log_uniform,
     material,
     part_object,
     sample_rig,
@@ -27,11 +28,6 @@ from scenes.families.config import FAR_FRACTION, FamilyConfig, Range
 from scenes.material_library import matte_plastic
 from scenes.placement import DepthRange, frustum_point, half_extent_at, pose, random_rotation
 from scenes.spec import ObjectSpec, RigSpec, SceneSpec, ShapeSpec
-
-
-def log_uniform(r: Range, rng: np.random.Generator) -> float:
-    """A draw whose logarithm is uniform over ``[log r.low, log r.high]`` (``r.low > 0``)."""
-    return float(np.exp(rng.uniform(np.log(r.low), np.log(r.high))))
 
 
 def object_depth(cfg: FamilyConfig, rig: RigSpec, depths: DepthRange,

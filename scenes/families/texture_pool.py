@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from scenes.families.config import TexturePool
+from scenes.families.common import log_uniform
+from scenes.families.config import PHOTO_SCALE, TexturePool
 from scenes.material_library import HSV_SHARE, random_hsv
 from scenes.photos import copy_name, file_sha256, pool_images
 from scenes.spec import ObjectSpec
@@ -31,11 +32,11 @@ def takes_photo(obj: ObjectSpec) -> bool:
 
 def draw_pool_textures(objects: list[ObjectSpec], pool: TexturePool, rng: np.random.Generator
                        ) -> list[dict]:
-    """Give each surface that :func:`takes_photo`, with probability ``pool.probability``,
-    a photo of the pool that no other object of the sample shows (while unused ones
-    remain), at a random scale (log-uniform in ``pool.scale``) and rotation, on a grey
-    base colour, sometimes with a colour jitter. Replaces those objects of ``objects``
-    (the list is edited in place).
+    """Give each surface that :func:`takes_photo`, with probability ``pool.probability``, a
+    photo of the pool that no other object of the sample shows (while unused ones remain),
+    at a random scale (log-uniform in ``pool.scale``, by default :data:`PHOTO_SCALE`) and
+    rotation, on a grey base colour, sometimes with a colour jitter. Replaces those objects
+    of ``objects`` (the list is edited in place).
 
     Returns one record per photo placed: ``object`` (name), ``source`` (the pool file),
     ``sha256`` (of its bytes) and ``file`` (the copy in the sample folder,
@@ -50,7 +51,7 @@ def draw_pool_textures(objects: list[ObjectSpec], pool: TexturePool, rng: np.ran
         path = images[unused.pop(int(rng.integers(len(unused))))]
         digest = file_sha256(path)
         tex = {"type": "image", "path": str(path), "sha256": digest,
-               "scale": float(np.exp(rng.uniform(np.log(pool.scale.low), np.log(pool.scale.high)))),
+               "scale": log_uniform(pool.scale or PHOTO_SCALE, rng),
                "rotation": float(rng.uniform(-180.0, 180.0))}
         if rng.random() < HSV_SHARE:
             tex["hsv"] = random_hsv(rng)
