@@ -31,7 +31,9 @@ from render.truth.layers import write_second_layer
 from render.truth.views import ViewTruth
 from scenes.errors import SpecError
 from scenes.photos import copy_name, file_sha256
-from scenes.spec import EnvmapLight, ImageTexture, ObjectSpec, SceneSpec, ShapeSpec, resolve_path
+from scenes.spec import EnvmapLight, ObjectSpec, SceneSpec, ShapeSpec
+from scenes.strict import resolve_path
+from scenes.texture_spec import ImageTexture
 
 #: The files every sample folder has. Samples rendered since layered ground truth also
 #: have :data:`render.truth.layers.LAYER_FILES` (readers accept samples without them); fog adds

@@ -16,7 +16,8 @@ from pathlib import Path
 
 from scenes.errors import SpecError
 from scenes.photos import checked_bytes
-from scenes.spec import EnvmapLight, resolve_path
+from scenes.spec import EnvmapLight
+from scenes.strict import resolve_path
 
 #: The names the built-in set is expected to hold (what bpy 4.x / 5.x ships).
 BUILTIN_ENVIRONMENTS = ("city", "courtyard", "forest", "interior", "night", "studio",

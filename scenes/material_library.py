@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from scenes.spec import PROCEDURAL_TYPES, MaterialSpec
+from scenes.spec import MaterialSpec
+from scenes.texture_spec import PROCEDURAL_TYPES
 
 
 def _colour(rng: np.random.Generator, lo: float = 0.1, hi: float = 0.9) -> list[float]:

@@ -9,7 +9,8 @@ import numpy as np
 import trimesh
 
 from scenes.errors import SpecError
-from scenes.spec import ShapeSpec, resolve_path
+from scenes.spec import ShapeSpec
+from scenes.strict import resolve_path
 
 
 @dataclass(frozen=True)

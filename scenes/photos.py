@@ -22,7 +22,8 @@ from PIL import Image, ImageOps, UnidentifiedImageError
 
 from scenes.colour import srgb_to_linear
 from scenes.errors import SpecError
-from scenes.spec import ImageTexture, resolve_path
+from scenes.strict import resolve_path
+from scenes.texture_spec import ImageTexture
 
 #: File suffixes of the photographs a texture pool offers (lower case).
 PHOTO_SUFFIXES = (".png", ".jpg", ".jpeg")

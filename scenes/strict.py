@@ -4,10 +4,11 @@ configs, camera files and training configs.
 :class:`Strict` (unknown keys are errors, floats finite, no bool or string coerced to a
 number), :class:`OmitsNone` (optional blocks left out of the dump while unset),
 :class:`Rows` ((N, 3) numpy array fields), :func:`read_structured` (JSON or YAML files,
-YAML 1.2's floats and booleans) and :func:`format_validation_error` (one line naming the
-field). Nothing here knows a scene: the discriminator tags of the models' unions, left
-out of error paths, are registered by the modules that define them
-(:func:`register_tags`).
+YAML 1.2's floats and booleans), :func:`format_validation_error` (one line naming the
+field), the shared field types (``RGB``, ``Unit``, ``Seed``) and :func:`resolve_path` (an
+asset path from its file's folder). Nothing here knows a scene: the discriminator tags of
+the models' unions, left out of error paths, are registered by the modules that define
+them (:func:`register_tags`).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import yaml
 from pydantic import (
     BaseModel,
     ConfigDict,
+    Field,
     PlainSerializer,
     PlainValidator,
     SerializerFunctionWrapHandler,
@@ -37,6 +39,13 @@ from pydantic.fields import FieldInfo
 from pydantic_core import PydanticCustomError
 
 from scenes.errors import SpecError
+
+#: Field types shared by the models: an RGB triple (linear, never negative), a value in
+#: [0, 1], and a seed of numpy generators and of the integrators (Mitsuba takes
+#: 2 * seed + view as a uint32, Blender an int32).
+RGB = Annotated[list[Annotated[float, Field(ge=0.0)]], Field(min_length=3, max_length=3)]
+Unit = Annotated[float, Field(ge=0.0, le=1.0)]
+Seed = Annotated[int, Field(ge=0, le=2**31 - 1)]
 
 #: Values of discriminated-union tags (``rectangle``, ``noise``, ...): parts of a
 #: pydantic error location that are not fields (:func:`register_tags`).
@@ -340,3 +349,10 @@ def format_validation_error(exc: ValidationError, source: str) -> str:
     others = len(set(paths) - {paths[0]})
     more = f" (and {others} more)" if others else ""
     return f"{source}: {paths[0] or '<root>'}: {why}{more}"
+
+
+def resolve_path(path: str, base_dir: Path | str | None) -> Path:
+    """Absolute path of a (possibly relative) asset path: from ``base_dir`` (a scene
+    or config file's folder), as given when it is absolute or ``base_dir`` is None."""
+    p = Path(path).expanduser()
+    return p if p.is_absolute() or base_dir is None else Path(base_dir) / p

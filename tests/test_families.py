@@ -134,9 +134,10 @@ def test_weather_leaves_ground_truth_untouched(condition, tmp_path):
 
 
 def test_sensor_parameters_are_saved_and_applied(tmp_path):
-    # a room lit by its constant ambient and lamps (no environment map drawn), bright
-    # into its corners
-    cfg = small("indoor").model_copy(update={"environments": None})
+    # a room lit by its constant ambient and lamps (no environment map drawn, no grain
+    # or bump maps: the sensor is under test), bright into its corners
+    cfg = small("indoor").model_copy(update={"environments": None, "grain": None,
+                                             "bump": None})
     spec, _ = sample_scene(cfg, seed=2, index=1)
     clean, noisy = spec.to_dict(), spec.to_dict()
     # left: identity sensor, plain sRGB encoding of the render; right: 3 EV down, so

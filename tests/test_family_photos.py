@@ -14,7 +14,7 @@ from scenes.builtin_pools import pool_folder
 from scenes.families import load_family_config, sample_scene
 from scenes.families.texture_pool import takes_photo
 from scenes.photos import photo_image, pool_images, read_photo
-from scenes.spec import ImageTexture
+from scenes.texture_spec import ImageTexture
 
 CONFIGS = REPO / "configs" / "families"
 

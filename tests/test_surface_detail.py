@@ -20,7 +20,8 @@ from scenes.families.surface_detail import (
     texel_size,
     uv_lengths,
 )
-from scenes.spec import Grain, MaterialSpec, ObjectSpec, grain_octaves
+from scenes.spec import MaterialSpec, ObjectSpec
+from scenes.texture_spec import Grain, grain_octaves
 from scenes.textures import texture_image
 
 CONFIGS = REPO / "configs" / "families"

@@ -14,14 +14,10 @@ import pytest
 from scipy.spatial import cKDTree
 from skimage.color import hsv2rgb, rgb2hsv
 
-from scenes.textures import (
-    _frac,
-    first_disc,
-    hsv_to_rgb,
-    rgb_to_hsv,
-    value_noise,
-    voronoi_cells,
-)
+from scenes.textures.cells import first_disc, voronoi_cells
+from scenes.textures.hsv import hsv_to_rgb, rgb_to_hsv
+from scenes.textures.noise import value_noise
+from scenes.textures.planes import frac
 
 
 def lattice_cell(i: int, cells: int, res: int) -> tuple[int, int, float]:
@@ -64,11 +60,11 @@ def test_value_noise_is_its_formula_texel_by_texel(res, period, octaves):
 
 
 def test_value_noise_blocks_do_not_change_the_sum(monkeypatch):
-    import scenes.textures as textures
+    import scenes.textures.noise as noise
 
     whole = value_noise(40, 0.1, 4, np.random.default_rng(2))
-    monkeypatch.setattr(textures, "NOISE_BLOCK", 7 * 40)  # 7-row blocks, the last one short
-    assert np.array_equal(textures.value_noise(40, 0.1, 4, np.random.default_rng(2)), whole)
+    monkeypatch.setattr(noise, "NOISE_BLOCK", 7 * 40)  # 7-row blocks, the last one short
+    assert np.array_equal(noise.value_noise(40, 0.1, 4, np.random.default_rng(2)), whole)
 
 
 def test_frac_is_numpys_remainder_bit_for_bit():
@@ -77,9 +73,9 @@ def test_frac_is_numpys_remainder_bit_for_bit():
                         np.arange(-50, 50) * 0.5, [-1e-20, 1e-300, -5e-324, -0.0, 0.0,
                                                    2.0**52 + 0.5, -(2.0**52) + 1, 1 - 2**-53,
                                                    -(2**-53), 7.0, -7.0]])
-    assert _frac(x).tobytes() == np.remainder(x, 1.0).tobytes()
+    assert frac(x).tobytes() == np.remainder(x, 1.0).tobytes()
     k = np.arange(-9.0, 10.0)
-    assert np.array_equal(2 * _frac(k / 2), k % 2)
+    assert np.array_equal(2 * frac(k / 2), k % 2)
 
 
 def hsv_cases() -> np.ndarray:

@@ -13,8 +13,17 @@ from conftest import REPO
 
 from render.pipeline import render_sample
 from scenes.families import FAMILIES, load_family_config, sample_scene
-from scenes.spec import PROCEDURAL_TYPES, MaterialSpec, SceneSpec
+from scenes.spec import MaterialSpec, SceneSpec
+from scenes.texture_spec import (
+    PROCEDURAL_MODELS,
+    PROCEDURAL_TYPES,
+    TEXTURE_MODELS,
+    TEXTURE_TYPES,
+    MixTexture,
+    kind_of,
+)
 from scenes.textures import texture_image
+from scenes.textures.paint import PAINTERS
 
 RICH = {"dead_leaves": {"max_radius": 0.15},
         "color_noise": {"scale": 0.1},
@@ -232,3 +241,11 @@ def test_every_random_texture_draw_is_a_valid_material():
     rng = np.random.default_rng(0)
     for _ in range(3000):
         MaterialSpec(texture=random_texture(rng))
+
+
+def test_every_texture_model_has_one_painter_and_one_kind():
+    """The table of painters covers the procedural models and the mixture (photographs
+    are painted by scenes.photos), and every model's kind is listed once."""
+    assert set(PAINTERS) == {*PROCEDURAL_MODELS, MixTexture}
+    assert len(set(TEXTURE_TYPES)) == len(TEXTURE_TYPES) == len(TEXTURE_MODELS)
+    assert PROCEDURAL_TYPES == tuple(kind_of(m) for m in PROCEDURAL_MODELS)

@@ -21,8 +21,7 @@ from pydantic import Field, ValidationError
 
 from scenes.errors import SpecError
 from scenes.families.config import MiscalibrationRanges, Range, RigRanges, SensorRanges
-from scenes.spec import resolve_path
-from scenes.strict import Strict, format_validation_error, read_structured
+from scenes.strict import Strict, format_validation_error, read_structured, resolve_path
 
 #: The statistics (``train.stats`` keys) the fit scores and records.
 Columns = dict[str, float]

@@ -41,17 +41,9 @@ from scenes.builtin_pools import BUILTIN_PREFIX, pool_folder
 from scenes.environments import BUILTIN_ENVIRONMENTS, builtin_environments, found_text
 from scenes.errors import SpecError
 from scenes.photos import pool_images
-from scenes.spec import (
-    MAX_MISCALIBRATION_DEG,
-    EnvmapLight,
-    FogSpec,
-    Grain,
-    ImageTexture,
-    RigSpec,
-    SensorSpec,
-    resolve_path,
-)
-from scenes.strict import OmitsNone, Strict, format_validation_error, read_structured
+from scenes.spec import MAX_MISCALIBRATION_DEG, EnvmapLight, FogSpec, RigSpec, SensorSpec
+from scenes.strict import OmitsNone, Strict, format_validation_error, read_structured, resolve_path
+from scenes.texture_spec import Grain, ImageTexture
 
 Prob = Annotated[float, Field(ge=0.0, le=1.0)]
 
@@ -556,7 +548,7 @@ class BumpDraw(Strict):
 
 class GrainDraw(Strict):
     """``grain``: fine detail down to the texel on the families' procedural textures
-    (docs/scenes.md, "Surface detail"; :class:`scenes.spec.Grain`). ``probability``: the
+    (docs/scenes.md, "Surface detail"; :class:`scenes.texture_spec.Grain`). ``probability``: the
     chance that each procedural texture of a surface that is not a thin pane or a
     particle gets it; ``amplitude`` (relative brightness swing) and ``period`` (UV units
     of its coarsest octave) are drawn log-uniformly."""

@@ -49,7 +49,7 @@ def takes_grain(obj: ObjectSpec) -> bool:
 def draw_grain(objects: list[ObjectSpec], draw: GrainDraw, rng: np.random.Generator) -> int:
     """Give each texture that :func:`takes_grain`, with probability ``draw.probability``,
     grain of an amplitude and a coarsest period drawn log-uniformly in ``draw``'s ranges
-    (:class:`scenes.spec.Grain`, default persistence). Replaces those objects of
+    (:class:`scenes.texture_spec.Grain`, default persistence). Replaces those objects of
     ``objects`` (the list is edited in place); returns how many got grain."""
     count = 0
     for k, obj in enumerate(objects):
