@@ -7,6 +7,7 @@ exact ray caster (:mod:`render.truth`, :func:`render.pipeline.ground_truth`).
 
 from __future__ import annotations
 
+import importlib
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
@@ -32,17 +33,18 @@ class ImageBackend(Protocol):
         scene's ``render.denoise`` (unchanged for ``off``)."""
 
 
+#: Each backend's renderer class, as (module, class): imported on first use, so that
+#: choosing Mitsuba never imports bpy. Its keys are :data:`render.names.BACKENDS`.
+_RENDERERS = {"mitsuba": ("render.mitsuba.renderer", "MitsubaRenderer"),
+              "cycles": ("render.cycles.renderer", "CyclesRenderer")}
+
+
 def image_backend(name: str, spec: SceneSpec,
                   assets: SampleAssets | None = None) -> ImageBackend:
     """The backend ``name`` (one of :data:`render.names.BACKENDS`) for ``spec``, its scene built
     (textures and meshes from ``assets``, whose ``base_dir`` resolves relative paths; a
     fresh :class:`~render.sample_assets.SampleAssets` without one when None)."""
-    if name == "mitsuba":
-        from render.mitsuba.renderer import MitsubaRenderer
-
-        return MitsubaRenderer(spec, assets)
-    if name == "cycles":
-        from render.cycles.renderer import CyclesRenderer
-
-        return CyclesRenderer(spec, assets)
-    raise SpecError(f"--backend: unknown backend '{name}' ({' or '.join(BACKENDS)})")
+    if name not in _RENDERERS:
+        raise SpecError(f"--backend: unknown backend '{name}' ({' or '.join(BACKENDS)})")
+    module, cls = _RENDERERS[name]
+    return getattr(importlib.import_module(module), cls)(spec, assets)

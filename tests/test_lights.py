@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from typing import get_args
+
 import numpy as np
 import pytest
 from conftest import affine, rig_dict, scene_dict
 
 from render.mitsuba.renderer import MitsubaRenderer
 from scenes.placement import facing_camera
-from scenes.spec import SceneSpec
+from scenes.spec import Light, SceneSpec
 
 FLOOR = {"name": "floor", "shape": {"type": "rectangle"},  # 1 m below the camera, facing up
          "to_world": affine((6, 6, 1), (0, 1.0, 5.0), facing_camera([0, -1, 0])),
@@ -53,3 +55,15 @@ def test_sky_zenith_is_world_up():
     floor_img = render(sun, [FLOOR])[-8:].mean()
     ceiling_img = render(sun, [ceiling])[:8].mean()
     assert floor_img > 3 * ceiling_img
+
+
+def test_every_light_model_has_a_mitsuba_emitter_and_every_backend_a_renderer():
+    """The dispatch tables cover their unions: an emitter for each light model of the
+    scene format, a renderer for each backend name the CLI offers."""
+    from render.backends import _RENDERERS
+    from render.mitsuba.scene import _emitter
+    from render.names import BACKENDS
+
+    models = get_args(get_args(Light)[0])
+    assert len(models) == 6 and all(m in _emitter.registry for m in models)
+    assert tuple(_RENDERERS) == BACKENDS

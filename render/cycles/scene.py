@@ -394,27 +394,37 @@ def _light_object(bpy, scene, data, position, backwards) -> None:
     scene.collection.objects.link(obj)
 
 
+def _point_or_spot(bpy, scene, light: PointLight | SpotLight, j: int) -> None:
+    data = bpy.data.lights.new(f"light{j}", light.type.upper())
+    data.energy, data.color = _power(_rgb(light.intensity), 4.0 * math.pi)
+    data.shadow_soft_size = 0.0
+    towards = np.array([0.0, 0.0, -1.0])
+    if isinstance(light, SpotLight):
+        towards = np.asarray(light.target, float) - np.asarray(light.position, float)
+        cos_cut = math.cos(math.radians(light.cutoff_angle))
+        cos_beam = math.cos(math.radians(min(light.beam_width, light.cutoff_angle)))
+        data.spot_size = 2.0 * math.radians(light.cutoff_angle)
+        data.spot_blend = (cos_beam - cos_cut) / (1.0 - cos_cut)
+    _light_object(bpy, scene, data, light.position, -towards)
+
+
+def _area(bpy, scene, light: AreaLight, j: int) -> None:
+    prim = primitive_mesh("rectangle")
+    obj = _mesh_object(bpy, scene, f"area{j}",
+                       prim.transformed(np.asarray(light.to_world, float)), prim.faces)
+    obj.data.materials.append(_emitter_material(bpy, _rgb(light.radiance), f"area{j}"))
+
+
+#: The lights that are Blender objects, by model (constant, sun-sky and environment maps
+#: are the world's, :func:`_world`).
+_LIGHT_OBJECTS = {PointLight: _point_or_spot, SpotLight: _point_or_spot, AreaLight: _area}
+
+
 def _lights(bpy, scene, spec: SceneSpec) -> None:
-    """Point, spot and area lights (constant and sun-sky live in :func:`_world`)."""
+    """Point, spot and area lights (:data:`_LIGHT_OBJECTS`)."""
     for j, light in enumerate(spec.lights):
-        if isinstance(light, PointLight | SpotLight):
-            data = bpy.data.lights.new(f"light{j}", light.type.upper())
-            data.energy, data.color = _power(_rgb(light.intensity), 4.0 * math.pi)
-            data.shadow_soft_size = 0.0
-            towards = np.array([0.0, 0.0, -1.0])
-            if isinstance(light, SpotLight):
-                towards = np.asarray(light.target, float) - np.asarray(light.position, float)
-                cos_cut = math.cos(math.radians(light.cutoff_angle))
-                cos_beam = math.cos(math.radians(min(light.beam_width, light.cutoff_angle)))
-                data.spot_size = 2.0 * math.radians(light.cutoff_angle)
-                data.spot_blend = (cos_beam - cos_cut) / (1.0 - cos_cut)
-            _light_object(bpy, scene, data, light.position, -towards)
-        elif isinstance(light, AreaLight):
-            prim = primitive_mesh("rectangle")
-            obj = _mesh_object(bpy, scene, f"area{j}",
-                               prim.transformed(np.asarray(light.to_world, float)), prim.faces)
-            obj.data.materials.append(_emitter_material(bpy, _rgb(light.radiance),
-                                                        f"area{j}"))
+        if (make := _LIGHT_OBJECTS.get(type(light))) is not None:
+            make(bpy, scene, light, j)
 
 
 # --------------------------------------------------------------------------- cameras

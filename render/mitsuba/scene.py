@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import singledispatch
 
 import numpy as np
 
@@ -301,45 +302,71 @@ def envmap_to_world(light: EnvmapLight, world_up: list[float]) -> np.ndarray:
     return turn @ _rotation_between(_ENVMAP_LOCAL_UP, up)
 
 
-def light_entries(spec: SceneSpec, base_dir=None, environments: bool = True
-                  ) -> dict[str, dict]:
-    """Mitsuba emitters (and emitting rectangles for area lights) keyed for the scene;
-    ``base_dir`` resolves relative environment map paths. ``environments=False`` leaves
-    the ``envmap`` lights out (their files are then never read: the ground truth's
-    scenes need only the area lights)."""
+@singledispatch
+def _emitter(light, spec: SceneSpec, base_dir, field: str) -> tuple[str, dict]:
+    """(key prefix, Mitsuba dict) of one light of ``spec`` (``field`` names it in errors);
+    each light model registers its own below."""
+    raise TypeError(f"{field}: no Mitsuba emitter for {type(light).__name__}")
+
+
+@_emitter.register(EnvmapLight)
+def _(light: EnvmapLight, spec: SceneSpec, base_dir, field: str) -> tuple[str, dict]:
     from scenes.environments import environment_path
 
+    return "l", {"type": "envmap", "filename": str(environment_path(light, base_dir, field)),
+                 "scale": light.intensity,
+                 "to_world": _transform(envmap_to_world(light, spec.world_up))}
+
+
+@_emitter.register(ConstantLight)
+def _(light: ConstantLight, spec: SceneSpec, base_dir, field: str) -> tuple[str, dict]:
+    return "l", {"type": "constant", "radiance": _spectrum(light.radiance)}
+
+
+@_emitter.register(SunSkyLight)
+def _(light: SunSkyLight, spec: SceneSpec, base_dir, field: str) -> tuple[str, dict]:
+    up = np.asarray(spec.world_up, float)
+    to_world = _rotation_between(_SKY_LOCAL_UP, up)
+    sun = np.asarray(light.sun_direction, float)  # world frame, as Mitsuba takes it
+    return "l", {"type": "sunsky", "to_world": _transform(to_world),
+                 "sun_direction": (sun / np.linalg.norm(sun)).tolist(),
+                 "turbidity": light.turbidity, "albedo": light.albedo,
+                 "sun_scale": light.sun_scale, "sky_scale": light.sky_scale}
+
+
+@_emitter.register(PointLight)
+def _(light: PointLight, spec: SceneSpec, base_dir, field: str) -> tuple[str, dict]:
+    return "l", {"type": "point", "position": list(light.position),
+                 "intensity": _spectrum(light.intensity)}
+
+
+@_emitter.register(SpotLight)
+def _(light: SpotLight, spec: SceneSpec, base_dir, field: str) -> tuple[str, dict]:
+    return "l", {"type": "spot", "intensity": _spectrum(light.intensity),
+                 "to_world": _transform(_look_at(light.position, light.target)),
+                 "cutoff_angle": light.cutoff_angle,
+                 "beam_width": min(light.beam_width, light.cutoff_angle)}
+
+
+@_emitter.register(AreaLight)
+def _(light: AreaLight, spec: SceneSpec, base_dir, field: str) -> tuple[str, dict]:
+    return "a", {"type": "rectangle", "to_world": _transform(light.to_world),
+                 "emitter": {"type": "area", "radiance": _spectrum(light.radiance)},
+                 "bsdf": {"type": "diffuse", "reflectance": _spectrum(0.0)}}
+
+
+def light_entries(spec: SceneSpec, base_dir=None, environments: bool = True
+                  ) -> dict[str, dict]:
+    """Mitsuba emitters (and emitting rectangles for area lights), keyed ``l<j>`` (``a<j>``
+    for area lights) by their index in ``spec.lights``; ``base_dir`` resolves relative
+    environment map paths. ``environments=False`` leaves the ``envmap`` lights out (their
+    files are then never read: the ground truth's scenes need only the area lights)."""
     out: dict[str, dict] = {}
     for j, light in enumerate(spec.lights):
-        if isinstance(light, EnvmapLight):
-            if not environments:
-                continue
-            out[f"l{j}"] = {"type": "envmap",
-                            "filename": str(environment_path(light, base_dir, f"lights[{j}]")),
-                            "scale": light.intensity,
-                            "to_world": _transform(envmap_to_world(light, spec.world_up))}
-        elif isinstance(light, ConstantLight):
-            out[f"l{j}"] = {"type": "constant", "radiance": _spectrum(light.radiance)}
-        elif isinstance(light, SunSkyLight):
-            up = np.asarray(spec.world_up, float)
-            to_world = _rotation_between(_SKY_LOCAL_UP, up)
-            sun = np.asarray(light.sun_direction, float)  # world frame, as Mitsuba takes it
-            out[f"l{j}"] = {"type": "sunsky", "to_world": _transform(to_world),
-                            "sun_direction": (sun / np.linalg.norm(sun)).tolist(),
-                            "turbidity": light.turbidity, "albedo": light.albedo,
-                            "sun_scale": light.sun_scale, "sky_scale": light.sky_scale}
-        elif isinstance(light, PointLight):
-            out[f"l{j}"] = {"type": "point", "position": list(light.position),
-                            "intensity": _spectrum(light.intensity)}
-        elif isinstance(light, SpotLight):
-            out[f"l{j}"] = {"type": "spot", "intensity": _spectrum(light.intensity),
-                            "to_world": _transform(_look_at(light.position, light.target)),
-                            "cutoff_angle": light.cutoff_angle,
-                            "beam_width": min(light.beam_width, light.cutoff_angle)}
-        elif isinstance(light, AreaLight):
-            out[f"a{j}"] = {"type": "rectangle", "to_world": _transform(light.to_world),
-                            "emitter": {"type": "area", "radiance": _spectrum(light.radiance)},
-                            "bsdf": {"type": "diffuse", "reflectance": _spectrum(0.0)}}
+        if isinstance(light, EnvmapLight) and not environments:
+            continue
+        prefix, entry = _emitter(light, spec, base_dir, f"lights[{j}]")
+        out[f"{prefix}{j}"] = entry
     return out
 
 
