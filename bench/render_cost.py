@@ -60,7 +60,6 @@ def _materials(spec, **update):
 
 def variants(spec) -> dict:
     """name -> (spec, reference mapping?)."""
-    from render.mitsuba.geometry import is_particle
     from scenes.spec import ConstantLight
 
     depth = lambda d: spec.model_copy(update={"render": spec.render.model_copy(  # noqa: E731
@@ -71,7 +70,7 @@ def variants(spec) -> dict:
         "no textures": (_materials(spec, texture=None), False),
         "no metal or glass": (_materials(spec, metallic=0.0, transmission=0.0), False),
         "no particles": (spec.model_copy(update={"objects": [
-            o for o in spec.objects if not is_particle(o)]}), False),
+            o for o in spec.objects if not o.is_particle]}), False),
         "max_depth 2": (depth(2), False),
         "max_depth 4": (depth(4), False),
         "constant light": (spec.model_copy(update={"lights": [

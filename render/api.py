@@ -10,6 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from render.corpus.engines import Job, run_corpus
+from render.names import DEFAULT_BACKEND
 from render.paths import check_output_folder
 from render.pipeline import RenderStats, render_sample
 from scenes.errors import SpecError
@@ -22,7 +23,7 @@ from scenes.suite_names import SUITE_NAMES
 
 
 def render_file(scene_path: Path, out: Path, spp: int | None = None, overwrite: bool = False,
-                linear_exr: bool = False, backend: str = "mitsuba",
+                linear_exr: bool = False, backend: str = DEFAULT_BACKEND,
                 clean_pass: bool = False) -> RenderStats:
     """``mocha-synth render``: load a JSON/YAML scene file and render it into ``out``
     (``clean_pass``: also the clean images, :func:`render.pipeline.render_sample`)."""
@@ -52,7 +53,7 @@ def render_stress(suite: str, out: Path, width: int = 320, height: int = 240,
 
 def generate(config: Path, out: Path, n: int, seed: int = 0, spp: int | None = None,
              workers: int = 1, engine: str = "local", ray_address: str | None = None,
-             backend: str = "mitsuba", size: tuple[int, int] | None = None,
+             backend: str = DEFAULT_BACKEND, size: tuple[int, int] | None = None,
              progress: Callable[[int, int], None] | None = None,
              focus: Path | None = None) -> dict[str, int]:
     """``mocha-synth generate``: ``n`` samples of a family config into a dataset folder.

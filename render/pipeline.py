@@ -15,6 +15,7 @@ from render.imaging.develop import develop
 from render.io import recording_digests
 from render.mitsuba.env import choose_variant
 from render.mitsuba.geometry import mitsuba_ground_truth
+from render.names import DEFAULT_BACKEND
 from render.paths import check_output_folder
 from render.sample_assets import SampleAssets
 from render.sample_folder import atomic_folder, write_sample_files
@@ -46,7 +47,7 @@ def ground_truth(spec: SceneSpec, base_dir: Path | None = None,
 
 def render_sample(spec: SceneSpec, out: Path, base_dir: Path | None = None,
                   spp: int | None = None, overwrite: bool = False,
-                  linear_exr: bool = False, backend: str = "mitsuba",
+                  linear_exr: bool = False, backend: str = DEFAULT_BACKEND,
                   clean_pass: bool = False) -> RenderStats:
     """Render ``spec`` into the sample folder ``out`` (created atomically).
 

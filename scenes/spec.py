@@ -48,6 +48,7 @@ from scenes.strict import (
     register_tags,
     resolve_path,
 )
+from scenes.tags import PARTICLE, THIN, VIEW_TAGS
 from scenes.texture_spec import Texture
 
 Matrix4 = list[list[float]]
@@ -69,10 +70,6 @@ Direction = Annotated[list[float], Field(min_length=3, max_length=3), AfterValid
 IDENTITY4: Matrix4 = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0],
                       [0.0, 0.0, 0.0, 1.0]]
 
-# Tags with a meaning to the ground truth: ``thin``, ``particle``, and ``view0`` /
-# ``view1`` (the object exists only for that camera, e.g. lens droplets; such objects
-# must also be particles, since they are not in the geometric ground truth). Other tags
-# are kept and ignored.
 
 
 def _close(a: Any, b: Any, rtol: float = 1e-5, atol: float = 1e-8) -> bool:
@@ -274,7 +271,8 @@ def _same(a: Any, b: Any) -> bool:
 
 
 class ObjectSpec(Strict):
-    """One object: shape, placement, material and tags (``thin``, ``particle``, ...)."""
+    """One object: shape, placement, material and tags (:mod:`scenes.tags`: ``thin``,
+    ``particle``, ``view0`` / ``view1``; others are kept and ignored)."""
 
     name: str = Field(min_length=1)
     shape: ShapeSpec
@@ -289,16 +287,26 @@ class ObjectSpec(Strict):
 
     @model_validator(mode="after")
     def _per_view_objects_are_particles(self) -> ObjectSpec:
-        if {"view0", "view1"} & set(self.tags) and "particle" not in self.tags:
+        if set(VIEW_TAGS) & set(self.tags) and not self.is_particle:
             raise ValueError("objects tagged view0/view1 must also be tagged particle")
-        if {"view0", "view1"} <= set(self.tags):
+        if set(VIEW_TAGS) <= set(self.tags):
             raise ValueError("an object tagged both view0 and view1 is in both views: "
                              "drop the view tags")
         return self
 
     def in_view(self, view: int) -> bool:
         """Whether the object exists for camera ``view`` (0 left, 1 right)."""
-        return f"view{1 - view}" not in self.tags
+        return VIEW_TAGS[1 - view] not in self.tags
+
+    @property
+    def is_thin(self) -> bool:
+        """Tagged ``thin``: a thin structure (wire, rod, fence bar), in the THIN mask."""
+        return THIN in self.tags
+
+    @property
+    def is_particle(self) -> bool:
+        """Tagged ``particle``: a raindrop, flake or droplet, not in the geometric truth."""
+        return PARTICLE in self.tags
 
     @model_validator(mode="after")
     def _analytic_shape_transform(self) -> ObjectSpec:

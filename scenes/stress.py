@@ -21,6 +21,7 @@ from scenes.placement import facing_camera, pose
 from scenes.spec import MaterialSpec, ObjectSpec, RigSpec, SceneSpec, ShapeSpec
 from scenes.suite_names import SUITE_NAMES
 from scenes.surround import surround
+from scenes.tags import THIN
 
 CAMERA_HEIGHT = 1.5
 #: Depth of the thin suite's wires and the widths it sweeps (pixels).
@@ -183,7 +184,7 @@ def thin(rig: RigSpec, seed: int) -> list[StressCase]:
             wires.append(_object(f"wire{k}", "cylinder",
                                  pose(rot, (r, r, 16.0), -8.0 * axis / np.linalg.norm(axis)
                                       + np.array([0, y, WIRE_DEPTH])),
-                                 lib.brushed_metal(rng), ("thin",)))
+                                 lib.brushed_metal(rng), (THIN,)))
         objs = stage(rng, wall_depth=14.0) + wires
         cases.append(StressCase(f"thin_{width:g}px", scene(rig, objs, seed=seed),
                                 {"wire_width_px": width, "wire_depth_m": WIRE_DEPTH,

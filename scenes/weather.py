@@ -22,6 +22,7 @@ from scenes.material_library import glass
 from scenes.meshes import shape_from_trimesh
 from scenes.placement import facing_camera, frustum_point, pose, random_rotation
 from scenes.spec import MaterialSpec, ObjectSpec, RigSpec, ShapeSpec
+from scenes.tags import PARTICLE, VIEW_TAGS
 
 #: Mitsuba's sky radiance is dim next to its sun in our exposure units: lift the sky so
 #: shadowed surfaces stay visible at exposure 0.
@@ -50,7 +51,7 @@ def rain_streaks(rig: RigSpec, rng: np.random.Generator, count: int, near: float
     for k in range(count):
         centre = frustum_point(rig, float(rng.uniform(near, far)), rng)
         axis_rot = facing_camera(tilt + rng.normal(0, 0.02, 3))  # local z -> fall axis
-        out.append(ObjectSpec(name=f"rain{k}", shape=shape, tags=["particle"], material=water,
+        out.append(ObjectSpec(name=f"rain{k}", shape=shape, tags=[PARTICLE], material=water,
                               to_world=pose(axis_rot, (radius, radius, length),
                                             centre - axis_rot[:, 2] * length / 2)))
     return out
@@ -62,7 +63,7 @@ def snow_flakes(rig: RigSpec, rng: np.random.Generator, count: int, near: float,
     sharing one shape and one material."""
     shape = shape_from_trimesh(_FLAKE)
     material = MaterialSpec(base_color=[0.95, 0.95, 0.97], roughness=0.8)
-    return [ObjectSpec(name=f"flake{k}", shape=shape, tags=["particle"], material=material,
+    return [ObjectSpec(name=f"flake{k}", shape=shape, tags=[PARTICLE], material=material,
                        to_world=pose(random_rotation(rng), (float(rng.uniform(*size)),) * 3,
                                      frustum_point(rig, float(rng.uniform(near, far)), rng)))
             for k in range(count)]
@@ -80,7 +81,7 @@ def lens_droplets(rig: RigSpec, rng: np.random.Generator, per_view: int,
             p = frustum_point(rig, z, rng, margin=0.05) + centre
             r = float(rng.uniform(*radius))
             out.append(ObjectSpec(name=f"droplet{view}_{k}", shape=ShapeSpec(type="sphere"),
-                                  tags=["particle", f"view{view}"], material=_water(),
+                                  tags=[PARTICLE, VIEW_TAGS[view]], material=_water(),
                                   to_world=pose(None, (r, r, r), p)))
     return out
 

@@ -175,7 +175,6 @@ def test_ground_truth_bit_identical_on_family_samples(family, lends):
     meshes, so the truth builds its own. All byte-identical to the reference mapping's."""
     from pathlib import Path
 
-    from render.mitsuba.geometry import is_particle
     from scenes.families import load_family_config, sample_scene
 
     cfg = load_family_config(Path(__file__).resolve().parents[1] / "configs" / "families"
@@ -184,7 +183,7 @@ def test_ground_truth_bit_identical_on_family_samples(family, lends):
                                                                     "height": 48})})
     specs = (sample_scene(cfg, 11, index)[0] for index in range(12))
     spec = next(s for s in specs if family == "indoor"
-                or any(is_particle(o) for o in s.objects) == (lends == "False"))
+                or any(o.is_particle for o in s.objects) == (lends == "False"))
     assets = SampleAssets()  # textures and meshes made once for both
     fast, reference = _truth_digests(spec, assets, False), _truth_digests(spec, assets, True)
     assert fast.pop("lends its scene") == lends

@@ -170,3 +170,14 @@ def test_bool_and_text_arrays_are_refused():
         ShapeSpec(type="mesh", vertices=np.full((3, 3), "1"), faces=[[0, 1, 2]])
     with pytest.raises(ValueError, match="must hold numbers"):
         ShapeSpec(type="mesh", vertices=np.zeros((3, 3)), faces=np.zeros((1, 3), object))
+
+
+def test_ground_truth_tags_are_typed_properties():
+    """``is_thin``, ``is_particle`` and ``in_view`` read the tags of scenes.tags."""
+    from scenes.spec import ObjectSpec
+    from scenes.tags import PARTICLE, THIN, VIEW_TAGS
+
+    wire = ObjectSpec(name="w", shape={"type": "cylinder"}, tags=[THIN, "kept"])
+    drop = ObjectSpec(name="d", shape={"type": "sphere"}, tags=[PARTICLE, VIEW_TAGS[1]])
+    assert wire.is_thin and not wire.is_particle and wire.in_view(0) and wire.in_view(1)
+    assert drop.is_particle and not drop.is_thin and drop.in_view(1) and not drop.in_view(0)

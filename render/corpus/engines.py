@@ -40,7 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from render.corpus.dataset import Dataset, sample_id
-from render.names import ENGINES
+from render.names import DEFAULT_BACKEND, ENGINES
 from render.paths import drop_stale_temporaries
 from scenes.errors import SpecError
 
@@ -92,7 +92,7 @@ def build_spec(job: Job):
     return spec.with_spp(job.payload.get("spp")), extra
 
 
-def render_job(root: str, job: Job, backend: str = "mitsuba") -> dict[str, Any]:
+def render_job(root: str, job: Job, backend: str = DEFAULT_BACKEND) -> dict[str, Any]:
     """Render one job into its sample folder (worker side); returns the manifest entry.
     A family job keeps the clean pass where its config says ``sensor: {clean_pass: true}``.
 
@@ -385,7 +385,7 @@ def run_ray(root: Path, jobs: list[Job], driver: _Driver, address: str | None,
 
 def run_corpus(root: Path, jobs: list[Job], meta: dict, workers: int = 1,
                engine: str = "local", ray_address: str | None = None,
-               backend: str = "mitsuba",
+               backend: str = DEFAULT_BACKEND,
                progress: Callable[[int, int], None] | None = None) -> dict[str, int]:
     """Render every pending job of a dataset; returns done / skipped / failed counts."""
     if engine not in ENGINES:

@@ -116,7 +116,7 @@ class CyclesRenderer:
         scene, c = built.scene, built.scene.cycles
         scene.camera = built.cameras[view]
         for obj, spec_obj in built.objects:
-            particle = geometry_only and "particle" in spec_obj.tags
+            particle = geometry_only and spec_obj.is_particle
             obj.hide_render = particle or not spec_obj.in_view(view)
         if built.fog is not None:
             built.fog.hide_render = geometry_only

@@ -15,18 +15,14 @@ from render.mitsuba.scene import build_scene, surface_keys
 from render.rig import StereoRig
 from render.sample_assets import SampleAssets
 from render.truth.ground_truth import GroundTruth
-from scenes.spec import ObjectSpec, SceneSpec
-
-
-def is_particle(obj: ObjectSpec) -> bool:
-    return "particle" in obj.tags
+from scenes.spec import SceneSpec
 
 
 def solid_geometry_is_everything(spec: SceneSpec) -> bool:
     """Whether a scene of all of ``spec``'s objects and lights is exactly the geometry of
     the ground truth (so an image scene may serve as the truth's scene)."""
     volumetric = spec.fog is not None and spec.fog.mode == "volumetric"
-    return not volumetric and not any(is_particle(o) or not (o.in_view(0) and o.in_view(1))
+    return not volumetric and not any(o.is_particle or not (o.in_view(0) and o.in_view(1))
                                       for o in spec.objects)
 
 
@@ -42,13 +38,13 @@ def mitsuba_ground_truth(spec: SceneSpec, assets: SampleAssets,
     rig = StereoRig.from_spec(spec.rig)
     keys = surface_keys(spec)
     if solid_scene is None:
-        solid_scene = build_scene(spec, rig, assets, lambda o: not is_particle(o),
+        solid_scene = build_scene(spec, rig, assets, lambda o: not o.is_particle,
                                   geometry_only=True)
     particles: dict[int, MitsubaCaster | None] = {0: None, 1: None}
     for v in (0, 1):
-        if any(is_particle(o) and o.in_view(v) for o in spec.objects):
+        if any(o.is_particle and o.in_view(v) for o in spec.objects):
             scene = build_scene(spec, rig, assets,
-                                lambda o, v=v: is_particle(o) and o.in_view(v),
+                                lambda o, v=v: o.is_particle and o.in_view(v),
                                 lights=False, geometry_only=True)
             particles[v] = MitsubaCaster(scene, keys)
     return GroundTruth(spec, MitsubaCaster(solid_scene, keys), particles, assets)

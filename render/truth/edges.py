@@ -213,7 +213,7 @@ class RiskyGeometry:
         closed = np.zeros(1 + len(spec.objects) + sum(isinstance(li, AreaLight)
                                                       for li in spec.lights), np.int8)
         for i, obj in enumerate(spec.objects):
-            if "particle" in obj.tags:
+            if obj.is_particle:
                 continue  # not in the ground truth's geometry
             m = np.asarray(obj.to_world, dtype=np.float64)
             if obj.shape.type == "mesh":

@@ -88,7 +88,7 @@ class SurfaceTable:
                 b |= Mask.TRANSPARENT
             if is_textureless(obj.material):
                 b |= Mask.TEXTURELESS
-            if "thin" in obj.tags:
+            if obj.is_thin:
                 b |= Mask.THIN
             mats.append(cls_)
             bits.append(int(b))

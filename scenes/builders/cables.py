@@ -16,6 +16,7 @@ from scipy.optimize import brentq
 
 from scenes.builders.parts import MeshPart
 from scenes.builders.primitives import tube
+from scenes.tags import THIN
 
 #: Catenary constants searched for a requested sag, as multiples of the span.
 _A_RANGE = (1.0 / 500.0, 1e6)
@@ -118,5 +119,5 @@ def cables(*, start: Sequence[float], end: Sequence[float], radius: float,
     for i in range(wires):
         offset = (i - (wires - 1) / 2.0) * spacing * -left
         centreline = catenary_points(p0 + offset, p1 + offset, a, segments)
-        parts.append(MeshPart(f"{name}_{i}", tube(centreline, radius, sides), role, ("thin",)))
+        parts.append(MeshPart(f"{name}_{i}", tube(centreline, radius, sides), role, (THIN,)))
     return parts

@@ -10,6 +10,7 @@ import numpy as np
 
 from scenes.builders.parts import MeshPart
 from scenes.builders.primitives import box, grid_slab, merge, tube
+from scenes.tags import THIN
 
 
 def _posts_x(length: float, post_spacing: float) -> np.ndarray:
@@ -63,7 +64,7 @@ def chain_link_fence(*, length: float, height: float, mesh_size: float = 0.06,
     posts = [tube(np.array([[x, y_post, 0.0], [x, y_post, height]]), post_radius, 16)
              for x in _posts_x(length, post_spacing)]
     rail = tube(np.array([[0.0, y_post, top], [length, y_post, top]]), post_radius, 16)
-    return [MeshPart(f"{name}_wires", merge(wires), "wire", ("thin",)),
+    return [MeshPart(f"{name}_wires", merge(wires), "wire", (THIN,)),
             MeshPart(f"{name}_posts", merge(posts), "metal"),
             MeshPart(f"{name}_rail", rail, "metal")]
 
@@ -102,7 +103,7 @@ def railing(*, length: float, height: float = 1.0, baluster_spacing: float = 0.1
     parts = [MeshPart(f"{name}_rails", merge(rails), "metal"),
              MeshPart(f"{name}_posts", merge(posts), "metal")]
     if balusters:
-        parts.append(MeshPart(f"{name}_balusters", merge(balusters), "metal", ("thin",)))
+        parts.append(MeshPart(f"{name}_balusters", merge(balusters), "metal", (THIN,)))
     return parts
 
 

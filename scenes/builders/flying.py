@@ -17,6 +17,7 @@ from scipy.interpolate import CubicSpline
 from scenes.builders.fences import perforated_panel
 from scenes.builders.parts import MeshPart
 from scenes.builders.primitives import superellipsoid, unit_icosphere
+from scenes.tags import THIN
 
 PRIMITIVES = ("box", "sphere", "cylinder", "torus")
 #: Kinds whose walls are a few percent of ``size`` thick: tagged ``"thin"``.
@@ -253,7 +254,7 @@ def flying_shape(*, rng: np.random.Generator, kind: str | None = None, size: flo
         base = _BUILDERS[kind](rng, size)
     else:
         base = _primitive(kind, rng, size)
-    tags = ("thin",) if kind in THIN_KINDS else ()
+    tags = (THIN,) if kind in THIN_KINDS else ()
     if kind == "perforated":  # flat; subdividing its long slab faces would be costly
         mesh = trimesh.Trimesh(base.vertices, np.asarray(base.faces, np.int64), process=False)
         return [MeshPart(name, mesh, role, tags)]

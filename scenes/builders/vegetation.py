@@ -9,6 +9,7 @@ import trimesh
 from scenes.builders.flying import smooth_warp
 from scenes.builders.parts import MeshPart
 from scenes.builders.primitives import merge, superellipsoid, transformed, translation, tube
+from scenes.tags import THIN
 from scenes.vectors import cross
 
 _BEND = 0.08  # lateral wander of a branch's inner points, as a fraction of its length
@@ -95,7 +96,7 @@ def tree(*, rng: np.random.Generator, trunk_height: float = 2.5, trunk_radius: f
                           level + 1))
     parts = []
     for label, meshes, role, tags in (("wood", wood, "bark", ()),
-                                      ("twigs", twigs, "bark", ("thin",)),
+                                      ("twigs", twigs, "bark", (THIN,)),
                                       ("leaves", foliage, "leaf", ())):
         if meshes:
             parts.append(MeshPart(f"{name}_{label}", merge(meshes), role, tags))

@@ -28,6 +28,7 @@ from scenes.families.config import FAR_FRACTION, FamilyConfig, Range
 from scenes.material_library import matte_plastic
 from scenes.placement import DepthRange, frustum_point, half_extent_at, pose, random_rotation
 from scenes.spec import ObjectSpec, RigSpec, SceneSpec, ShapeSpec
+from scenes.tags import THIN
 
 
 def object_depth(cfg: FamilyConfig, rig: RigSpec, depths: DepthRange,
@@ -65,7 +66,7 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[SceneSpec, dict
             r, length = size * 0.02, size * 1.8
             rot = random_rotation(rng)  # the cylinder's axis is its local z, z in [0, 1]
             objects.append(ObjectSpec(name=f"rod{k}", shape=ShapeSpec(type="cylinder"),
-                                      tags=["thin"], material=mat, to_world=pose(
+                                      tags=[THIN], material=mat, to_world=pose(
                                           rot, (r, r, length), centre - rot[:, 2] * length / 2)))
             continue
         part = flying_shape(rng=rng, size=1.0)[0]

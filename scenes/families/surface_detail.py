@@ -37,7 +37,7 @@ def takes_bump(obj: ObjectSpec) -> bool:
     (wires, rods: a few pixels wide, no relief worth drawing)."""
     m = obj.material
     return (m.texture is not None and not (m.thin and m.transmission > 0.0)
-            and not {"particle", "thin"} & set(obj.tags))
+            and not obj.is_particle and not obj.is_thin)
 
 
 def takes_grain(obj: ObjectSpec) -> bool:

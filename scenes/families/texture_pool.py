@@ -27,7 +27,7 @@ def takes_photo(obj: ObjectSpec) -> bool:
     metal, not transmissive, not a particle): the surfaces a pool may cover."""
     m = obj.material
     return (m.texture is not None and m.texture.type != "image" and m.metallic <= 0.5
-            and m.transmission == 0.0 and "particle" not in obj.tags)
+            and m.transmission == 0.0 and not obj.is_particle)
 
 
 def draw_pool_textures(objects: list[ObjectSpec], pool: TexturePool, rng: np.random.Generator
