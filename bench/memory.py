@@ -51,6 +51,7 @@ import time
 import numpy as np
 
 from render.corpus.engines import KEEP_CACHES_ENV, SAMPLES_PER_WORKER, WORKER_GROWTH_MB
+from render.names import DEFAULT_BACKEND
 
 REPO = Path(__file__).resolve().parents[1]
 TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
@@ -160,7 +161,7 @@ def start_cost(config: Path, size, spp: int) -> dict:
     job, out = first_job(config, size, spp), {}
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        w = _Worker(get_context("spawn"), tmp, "mitsuba")
+        w = _Worker(get_context("spawn"), tmp, DEFAULT_BACKEND)
         for name in ("first", "second"):
             w.send(job)
             connection.wait([w.conn, w.proc.sentinel])

@@ -71,7 +71,6 @@ IDENTITY4: Matrix4 = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0
                       [0.0, 0.0, 0.0, 1.0]]
 
 
-
 def _close(a: Any, b: Any, rtol: float = 1e-5, atol: float = 1e-8) -> bool:
     """``np.allclose(a, b, rtol, atol)`` of finite values, without its overhead (the
     transforms of a street sample are checked by the thousand)."""

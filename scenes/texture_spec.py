@@ -1,11 +1,12 @@
 """The texture models of the scene format: procedural patterns, photographs, mixtures, and
 what every texture may add (a colour jitter ``hsv``, fine ``grain``).
 
-Pure data, validated strictly like the rest of the scene (:mod:`scenes.spec`, whose
-``MaterialSpec.texture`` is a :data:`Texture`); :mod:`scenes.textures` paints them. The
-kinds are listed once, in :data:`PROCEDURAL_MODELS`: the unions (:data:`Procedural`,
-:data:`Texture`) and the kind names (:data:`PROCEDURAL_TYPES`, :data:`TEXTURE_TYPES`)
-derive from it. See docs/scene-format.md for every key.
+Data (and the octave count of a grain), validated strictly like the rest of the scene
+(:mod:`scenes.spec`, whose ``MaterialSpec.texture`` is a :data:`Texture`);
+:mod:`scenes.textures` paints them. The kinds are listed once, in
+:data:`PROCEDURAL_MODELS`: the unions (:data:`Procedural`, :data:`Texture`) and the kind
+names (:data:`PROCEDURAL_TYPES`, :data:`TEXTURE_TYPES`) derive from it. See
+docs/scene-format.md for every key.
 """
 
 from __future__ import annotations
@@ -233,8 +234,9 @@ class ImageTexture(TextureBase):
         return self
 
 
-#: The procedural texture models, in the order of their kinds in :data:`PROCEDURAL_TYPES`
-#: (every texture but ``image`` and ``mix``): the one list the unions and kinds derive from.
+#: The procedural texture models (every texture but ``image`` and ``mix``): the one list
+#: the unions and kinds derive from. Its order is the families' draw order
+#: (``material_library.random_texture`` picks from :data:`PROCEDURAL_TYPES`).
 PROCEDURAL_MODELS = (NoiseTexture, CheckerTexture, StripesTexture, WoodTexture, MarbleTexture,
                      TilesTexture, DeadLeavesTexture, ColorNoiseTexture, VoronoiTexture,
                      WarpedTexture, TextTexture, HalftoneTexture)

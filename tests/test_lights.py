@@ -61,9 +61,12 @@ def test_every_light_model_has_a_mitsuba_emitter_and_every_backend_a_renderer():
     """The dispatch tables cover their unions: an emitter for each light model of the
     scene format, a renderer for each backend name the CLI offers."""
     from render.backends import _RENDERERS
+    from render.cycles.scene import _LIGHT_OBJECTS, _WORLD_LIGHTS
     from render.mitsuba.scene import _emitter
     from render.names import BACKENDS
 
     models = get_args(get_args(Light)[0])
     assert len(models) == 6 and all(m in _emitter.registry for m in models)
+    assert set(_LIGHT_OBJECTS) | set(_WORLD_LIGHTS) == set(models)
+    assert not set(_LIGHT_OBJECTS) & set(_WORLD_LIGHTS)
     assert tuple(_RENDERERS) == BACKENDS

@@ -104,6 +104,17 @@ def test_photo_scales_are_drawn_in_the_pools_scale_range(config):
               for o in sample_scene(narrow, seed=7, index=index)[0].objects
               if o.material.texture is not None and o.material.texture.type == "image"]
     assert scales and all(0.15 <= s <= 0.2 for s in scales)
+    # with scale_width the span follows the image width: half at twice the width
+    relative = type(cfg).model_validate(
+        {**narrow.model_dump(), "textures": {**narrow.textures.model_dump(),
+                                             "scale_width": 40}})
+    wide = relative.at_size(80, 60)
+
+    def spans(c):
+        return [o.material.texture.scale for o in sample_scene(c, seed=7, index=0)[0].objects
+                if o.material.texture is not None and o.material.texture.type == "image"]
+    assert relative.rig.width == 40 and spans(relative) == spans(narrow)
+    assert spans(wide) == pytest.approx([x / 2 for x in spans(narrow)])
     bad = config.with_name("bad.yaml")  # beside it: its pool folder resolves
     bad.write_text(config.read_text().replace("probability: 1.0}",
                                               "probability: 1.0, scale: [0.5, 20]}"))

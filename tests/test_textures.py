@@ -248,4 +248,8 @@ def test_every_texture_model_has_one_painter_and_one_kind():
     are painted by scenes.photos), and every model's kind is listed once."""
     assert set(PAINTERS) == {*PROCEDURAL_MODELS, MixTexture}
     assert len(set(TEXTURE_TYPES)) == len(TEXTURE_TYPES) == len(TEXTURE_MODELS)
+    # the families draw kinds by their place in this list: its order is part of every sample
+    assert PROCEDURAL_TYPES == ("noise", "checker", "stripes", "wood", "marble", "tiles",
+                                "dead_leaves", "color_noise", "voronoi", "warped", "text",
+                                "halftone")
     assert PROCEDURAL_TYPES == tuple(kind_of(m) for m in PROCEDURAL_MODELS)

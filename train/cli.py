@@ -12,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-from render.names import BACKENDS, ENGINES, LAYOUTS
+from render.names import BACKENDS, DEFAULT_BACKEND, ENGINES, LAYOUTS
 from scenes.errors import SpecError
 from scenes.suite_names import SUITE_NAMES
 from train.formats import FORMATS, STREAMED
@@ -255,7 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--linear-exr", action="store_true", help="also write linear im*.exr")
     p.add_argument("--clean-pass", action="store_true",
                    help="also write im*_clean.png (before sensor noise, vignetting, JPEG)")
-    p.add_argument("--backend", choices=BACKENDS, default=BACKENDS[0],
+    p.add_argument("--backend", choices=BACKENDS, default=DEFAULT_BACKEND,
                    help="image renderer (ground truth always from the exact ray caster)")
     p.set_defaults(func=_cmd_render)
 
@@ -278,7 +278,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_positive_int, default=1, help="parallel renderers")
     p.add_argument("--engine", choices=ENGINES, default=ENGINES[0])
     p.add_argument("--ray-address", help="an existing Ray cluster (default: start a local one)")
-    p.add_argument("--backend", choices=BACKENDS, default=BACKENDS[0],
+    p.add_argument("--backend", choices=BACKENDS, default=DEFAULT_BACKEND,
                    help="image renderer (ground truth always from the exact ray caster)")
     p.add_argument("--shards", type=Path, metavar="DIR", help="also pack the samples into "
                    "webdataset tar shards in DIR as they finish (resumable)")

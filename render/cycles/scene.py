@@ -318,7 +318,7 @@ def sunsky_parts(spec: SceneSpec, index: int) -> tuple[np.ndarray, np.ndarray, n
     from render.mitsuba.scene import light_entries
 
     light = spec.lights[index]
-    entry = light_entries(spec)[f"l{index}"]
+    entry = light_entries(spec, environments=False)[f"l{index}"]
     w, h = SKY_SIZE
     sky = _emitter_radiance({**entry, "sun_scale": 0.0}, _equirect_directions(w, h))
     sun = np.asarray(light.sun_direction, float)
@@ -415,16 +415,19 @@ def _area(bpy, scene, light: AreaLight, j: int) -> None:
     obj.data.materials.append(_emitter_material(bpy, _rgb(light.radiance), f"area{j}"))
 
 
-#: The lights that are Blender objects, by model (constant, sun-sky and environment maps
-#: are the world's, :func:`_world`).
+#: The lights that are Blender objects, by model, and those the world holds (:func:`_world`).
 _LIGHT_OBJECTS = {PointLight: _point_or_spot, SpotLight: _point_or_spot, AreaLight: _area}
+_WORLD_LIGHTS = (ConstantLight, SunSkyLight, EnvmapLight)
 
 
 def _lights(bpy, scene, spec: SceneSpec) -> None:
-    """Point, spot and area lights (:data:`_LIGHT_OBJECTS`)."""
+    """Point, spot and area lights (:data:`_LIGHT_OBJECTS`); a light model in neither
+    table is an error, not a light left out."""
     for j, light in enumerate(spec.lights):
         if (make := _LIGHT_OBJECTS.get(type(light))) is not None:
             make(bpy, scene, light, j)
+        elif type(light) not in _WORLD_LIGHTS:
+            raise TypeError(f"lights[{j}]: no Cycles light for {type(light).__name__}")
 
 
 # --------------------------------------------------------------------------- cameras

@@ -14,6 +14,7 @@ import numpy as np
 from scenes.builders.fences import railing
 from scenes.builders.parts import MeshPart
 from scenes.builders.primitives import box, grid_slab, merge, rotation_z, transformed, translation
+from scenes.tags import THIN
 
 FACADES = ("front", "right", "back", "left")
 #: Balcony parapet styles: a wall, a glass pane or a railing with thin balusters.
@@ -184,7 +185,7 @@ def building(*, width: float, depth: float, height: float, floor_height: float =
                               "glass" if parapet == "glass" else wall_role))
     for role_tags in sorted({(p.role, p.tags) for p in rails}):
         same = [p.mesh for p in rails if (p.role, p.tags) == role_tags]
-        label = "balusters" if "thin" in role_tags[1] else "rails"
+        label = "balusters" if THIN in role_tags[1] else "rails"
         parts.append(MeshPart(f"{name}_railing_{label}", merge(same), role_tags[0],
                               role_tags[1]))
     return parts

@@ -50,7 +50,8 @@ def _sample(cfg: FamilyConfig, seed: int, index: int) -> tuple[SceneSpec, dict]:
     objects = list(spec.objects)
     if cfg.textures is not None:
         pool_rng = np.random.default_rng([seed, index, POOL_STREAM])
-        params["textures"] = draw_pool_textures(objects, cfg.textures, pool_rng)
+        params["textures"] = draw_pool_textures(objects, cfg.textures, pool_rng,
+                                                spec.rig.width)
     if cfg.grain is not None:
         grain_rng = np.random.default_rng([seed, index, GRAIN_STREAM])
         params["grain"] = draw_grain(objects, cfg.grain, grain_rng)

@@ -469,7 +469,12 @@ class TexturePool(OmitsNone):
     #: unit is a primitive's full parameter range or a mesh's largest extent. None:
     #: :data:`PHOTO_SCALE` (and the resolved config, so ``dataset.json``, as before).
     scale: Annotated[PositiveRange, _like(ImageTexture, "scale")] | None = None
-    OMIT_NONE = ("scale",)
+    #: Image width (px) at which ``scale`` holds: at another width each drawn span is
+    #: multiplied by ``scale_width / width``, so that a photo's texels cover as many
+    #: pixels at every resolution (for families whose objects are sized relative to the
+    #: view, as flying's are). None: the span is the drawn one at every width.
+    scale_width: int | None = Field(default=None, gt=0, le=8192)
+    OMIT_NONE = ("scale", "scale_width")
 
     @property
     def folder(self) -> str:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenes.builders.primitives import rotation_z, translation
+from scenes.tags import THIN
 
 #: Rods thinner than this radius (m) are tagged ``thin``, as the builders' twigs are.
 THIN_RADIUS = 0.02
@@ -58,7 +59,7 @@ def block(lo: Sequence[float], hi: Sequence[float], role: str, tags: tuple[str, 
 def rod(x: float, y: float, z0: float, z1: float, radius: float, role: str) -> Piece:
     """Vertical open cylinder from ``z0`` to ``z1`` (tagged thin below THIN_RADIUS)."""
     return Piece("cylinder", scaled(np.eye(3), (radius, radius, z1 - z0), (x, y, z0)), role,
-                 ("thin",) if radius < THIN_RADIUS else ())
+                 (THIN,) if radius < THIN_RADIUS else ())
 
 
 def disk(x: float, y: float, z: float, radius: float, role: str) -> Piece:

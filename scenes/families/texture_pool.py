@@ -18,6 +18,8 @@ from scenes.spec import ObjectSpec
 
 #: Third seed word of the pool's generator (the sampler's is ``[seed, index]``).
 POOL_STREAM = 1
+#: The largest span of one copy of a photo (``ImageTexture.scale``'s bound, UV units).
+MAX_SPAN = 16.0
 #: Range of the grey base colour a photo is multiplied by (its overall reflectance).
 PHOTO_GREY = (0.7, 1.0)
 
@@ -30,11 +32,12 @@ def takes_photo(obj: ObjectSpec) -> bool:
             and m.transmission == 0.0 and not obj.is_particle)
 
 
-def draw_pool_textures(objects: list[ObjectSpec], pool: TexturePool, rng: np.random.Generator
-                       ) -> list[dict]:
+def draw_pool_textures(objects: list[ObjectSpec], pool: TexturePool, rng: np.random.Generator,
+                       width: int) -> list[dict]:
     """Give each surface that :func:`takes_photo`, with probability ``pool.probability``, a
     photo of the pool that no other object of the sample shows (while unused ones remain),
-    at a random scale (log-uniform in ``pool.scale``, by default :data:`PHOTO_SCALE`) and
+    at a random scale (log-uniform in ``pool.scale``, by default :data:`PHOTO_SCALE`; times
+    ``pool.scale_width / width`` where the pool sets it, ``width`` the image's) and
     rotation, on a grey base colour, sometimes with a colour jitter. Replaces those objects
     of ``objects`` (the list is edited in place).
 
@@ -43,6 +46,7 @@ def draw_pool_textures(objects: list[ObjectSpec], pool: TexturePool, rng: np.ran
     :func:`scenes.photos.copy_name`).
     """
     images = pool_images(pool.folder)
+    per_width = 1.0 if pool.scale_width is None else pool.scale_width / width
     unused = list(range(len(images)))
     records = []
     for k, obj in enumerate(objects):
@@ -51,7 +55,7 @@ def draw_pool_textures(objects: list[ObjectSpec], pool: TexturePool, rng: np.ran
         path = images[unused.pop(int(rng.integers(len(unused))))]
         digest = file_sha256(path)
         tex = {"type": "image", "path": str(path), "sha256": digest,
-               "scale": log_uniform(pool.scale or PHOTO_SCALE, rng),
+               "scale": min(log_uniform(pool.scale or PHOTO_SCALE, rng) * per_width, MAX_SPAN),
                "rotation": float(rng.uniform(-180.0, 180.0))}
         if rng.random() < HSV_SHARE:
             tex["hsv"] = random_hsv(rng)

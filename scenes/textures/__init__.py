@@ -2,7 +2,7 @@
 
 A texture is an image over UV in [0, 1]^2 (row 0 at v = 0, as Mitsuba's bitmap reads it).
 Values are linear reflectances in [0, 1] (base colour times the pattern), RGB float32.
-Procedural kinds are drawn here; ``image`` textures (photographs) in
+Procedural kinds are drawn in this package's modules; ``image`` textures (photographs) in
 :mod:`scenes.photos`; every kind may end with a colour-space jitter (``hsv``) and fine
 ``grain``.
 

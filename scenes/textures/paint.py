@@ -65,8 +65,8 @@ def mix_pattern(tex: MixTexture, base: np.ndarray) -> np.ndarray:
     return a
 
 
-#: The painter of each procedural texture model: (texture, base colour (3,)) -> (3, res,
-#: res) float64 image before the jitter and grain (:func:`finished`).
+#: The painter of each procedural texture model and of the mixture: (texture, base colour
+#: (3,)) -> (3, res, res) float64 image before the jitter and grain (:func:`finished`).
 PAINTERS: dict[type[TextureBase], Callable[..., np.ndarray]] = {
     NoiseTexture: noise_pattern,
     CheckerTexture: checker_pattern,
@@ -99,7 +99,9 @@ def finished(img: np.ndarray, tex) -> np.ndarray:
 def pattern_image(tex, base: np.ndarray) -> np.ndarray:
     """(3, res, res) float64 image of a procedural texture spec (any kind but ``image``)
     over base colour ``base`` (3,), its ``hsv`` jitter and ``grain`` applied."""
-    return finished(PAINTERS[type(tex)](tex, base), tex)
+    if (painter := PAINTERS.get(type(tex))) is None:
+        raise TypeError(f"no painter for {type(tex).__name__} (photographs: scenes.photos)")
+    return finished(painter(tex, base), tex)
 
 
 def texture_image(material: MaterialSpec, base_dir: Path | None = None,
@@ -108,7 +110,8 @@ def texture_image(material: MaterialSpec, base_dir: Path | None = None,
 
     ``base_dir`` is where a relative ``image`` path is resolved (the scene file's folder);
     ``field`` names the material in errors (``objects[3].material``): a missing or
-    unreadable image raises :class:`SpecError` naming ``<field>.texture.path`` and the file.
+    unreadable image raises :class:`scenes.errors.SpecError` naming
+    ``<field>.texture.path`` and the file.
     """
     tex = material.texture
     if tex is None:
