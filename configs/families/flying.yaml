@@ -26,10 +26,10 @@ miscalibration: {probability: 0.2, roll: [-0.1, 0.1], pitch: [-0.15, 0.15], yaw:
 # scikit-image's photographs on 90 % of the textured diffuse and glossy surfaces (none
 # twice in a sample; their own random stream, so geometry and lights are as without):
 # texture down to the pixel that procedural patterns lack (docs/realism.md, issue 25);
-# one copy of a photo spans 0.2-1 of a surface at 320 pixels wide (less magnified than
-# the default 0.3-1.5), and proportionally less at wider images: flying's objects are
-# sized by the view, so its photos keep their texels per pixel at every resolution
-textures: {pool: "builtin:scikit-image", probability: 0.9, scale: [0.2, 1.0], scale_width: 320}
+# one copy of a photo spans 0.2-1 of a surface, less magnified than the default 0.3-1.5
+# (at every image width: `scale_width` would keep texels per pixel across widths, but the
+# demo trained on it did worse on the real Motorcycle pair, docs/training.md)
+textures: {pool: "builtin:scikit-image", probability: 0.9, scale: [0.2, 1.0]}
 # fine grain down to the texel on 80 % of the procedural textures (photographs have their
 # own), then bump maps from the texture on 80 % of the textured surfaces (neither on panes,
 # particles or wires; streams of their own, so geometry, lights and ground truth are as
