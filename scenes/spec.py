@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any, Literal, get_args
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import (
@@ -47,6 +47,8 @@ from scenes.strict import (
     read_structured,
     register_tags,
     resolve_path,
+    tagged_union,
+    type_tags,
 )
 from scenes.tags import PARTICLE, THIN, VIEW_TAGS
 from scenes.texture_spec import Texture
@@ -167,6 +169,8 @@ class RigSpec(OmitsNone):
         return self
 
 
+#: Largest ``MaterialSpec.bump`` (m of relief).
+MAX_BUMP = 1.0
 #: One ``texture_repeat`` factor.
 Repeat = Annotated[float, Field(gt=0, le=10000)]
 
@@ -197,7 +201,7 @@ class MaterialSpec(OmitsNone):
     #: behind, the other way round). Shading normals only: the geometry, and with it the
     #: ground truth, stays as it is. None: no bump. Needs a texture, and a surface that
     #: is not a thin pane (``thin`` and transmissive: it shows no texture).
-    bump: Annotated[float, Field(gt=0, le=1.0)] | None = None
+    bump: Annotated[float, Field(gt=0, le=MAX_BUMP)] | None = None
 
     OMIT_NONE = ("bump",)
 
@@ -258,7 +262,7 @@ class ShapeSpec(Strict):
         return self
 
 
-register_tags(*get_args(ShapeSpec.model_fields["type"].annotation))
+register_tags(*type_tags(ShapeSpec))
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -410,10 +414,9 @@ class EnvmapLight(Strict):
         return self
 
 
-Light = Annotated[ConstantLight | SunSkyLight | PointLight | SpotLight | AreaLight
-                  | EnvmapLight, Field(discriminator="type")]
-register_tags(*(get_args(m.model_fields["type"].annotation)[0] for m in (
-    ConstantLight, SunSkyLight, PointLight, SpotLight, AreaLight, EnvmapLight)))
+#: The light models, listed once: the union :data:`Light` derives from it.
+LIGHT_MODELS = (ConstantLight, SunSkyLight, PointLight, SpotLight, AreaLight, EnvmapLight)
+Light = tagged_union(*LIGHT_MODELS)
 
 
 class FogSpec(Strict):

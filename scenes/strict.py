@@ -58,6 +58,19 @@ def register_tags(*tags: str) -> None:
     _TAGS.update(tags)
 
 
+def type_tags(model: type[BaseModel]) -> tuple[str, ...]:
+    """The values of ``model``'s ``type`` field (a ``Literal``): its discriminator tags
+    (``NoiseTexture`` -> ``("noise",)``)."""
+    return get_args(model.model_fields["type"].annotation)
+
+
+def tagged_union(*models: type[BaseModel]):
+    """The union of ``models`` discriminated by their ``type`` field, in their order,
+    with every tag registered (:func:`register_tags`)."""
+    register_tags(*chain.from_iterable(type_tags(m) for m in models))
+    return Annotated[Union[models], Field(discriminator="type")]  # noqa: UP007
+
+
 def _numeric_check(ann: Any) -> Callable[[Any], str | None] | None:
     """A check of raw input against the ``int`` / ``float`` parts of annotation ``ann``
     (returning why it fails, or None), or None where ``ann`` holds no number.

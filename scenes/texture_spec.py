@@ -11,13 +11,24 @@ docs/scene-format.md for every key.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Union, get_args
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Field, ValidationInfo, model_validator
 
-from scenes.strict import RGB, OmitsNone, Seed, Strict, Unit, register_tags, resolve_path
+from scenes.strict import (
+    RGB,
+    OmitsNone,
+    Seed,
+    Strict,
+    Unit,
+    resolve_path,
+    tagged_union,
+    type_tags,
+)
 
+#: Largest span (UV units) of one copy of an ``image`` texture's photograph.
+MAX_PHOTO_SPAN = 16.0
 
 class HSVJitter(Strict):
     """Colour-space jitter of a texture's image, applied in HSV (of the linear RGB values)
@@ -222,7 +233,7 @@ class ImageTexture(TextureBase):
 
     type: Literal["image"]
     path: str = Field(min_length=1)
-    scale: float = Field(default=1.0, gt=0, le=16)
+    scale: float = Field(default=1.0, gt=0, le=MAX_PHOTO_SPAN)
     rotation: float = Field(default=0.0, ge=-360.0, le=360.0)
     sha256: Annotated[str, Field(pattern="^[0-9a-f]{64}$")] | None = None
 
@@ -242,13 +253,8 @@ PROCEDURAL_MODELS = (NoiseTexture, CheckerTexture, StripesTexture, WoodTexture, 
                      WarpedTexture, TextTexture, HalftoneTexture)
 
 
-def kind_of(model: type[TextureBase]) -> str:
-    """The ``type`` tag of a texture model (``NoiseTexture`` -> ``"noise"``)."""
-    return get_args(model.model_fields["type"].annotation)[0]
-
-
 #: The procedural textures a mixture blends.
-Procedural = Annotated[Union[PROCEDURAL_MODELS], Field(discriminator="type")]  # noqa: UP007
+Procedural = tagged_union(*PROCEDURAL_MODELS)
 
 
 class MixTexture(TextureBase):
@@ -270,7 +276,6 @@ class MixTexture(TextureBase):
 #: Every texture model, and the kinds of the procedural ones (those the families draw at
 #: random, ``material_library.random_texture``) and of all.
 TEXTURE_MODELS = (*PROCEDURAL_MODELS, MixTexture, ImageTexture)
-PROCEDURAL_TYPES = tuple(kind_of(m) for m in PROCEDURAL_MODELS)
-TEXTURE_TYPES = tuple(kind_of(m) for m in TEXTURE_MODELS)
-register_tags(*TEXTURE_TYPES)
-Texture = Annotated[Union[TEXTURE_MODELS], Field(discriminator="type")]  # noqa: UP007
+PROCEDURAL_TYPES = tuple(type_tags(m)[0] for m in PROCEDURAL_MODELS)
+TEXTURE_TYPES = tuple(type_tags(m)[0] for m in TEXTURE_MODELS)
+Texture = tagged_union(*TEXTURE_MODELS)

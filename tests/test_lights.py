@@ -10,7 +10,7 @@ from conftest import affine, rig_dict, scene_dict
 
 from render.mitsuba.renderer import MitsubaRenderer
 from scenes.placement import facing_camera
-from scenes.spec import Light, SceneSpec
+from scenes.spec import LIGHT_MODELS, Light, SceneSpec
 
 FLOOR = {"name": "floor", "shape": {"type": "rectangle"},  # 1 m below the camera, facing up
          "to_world": affine((6, 6, 1), (0, 1.0, 5.0), facing_camera([0, -1, 0])),
@@ -65,8 +65,8 @@ def test_every_light_model_has_a_mitsuba_emitter_and_every_backend_a_renderer():
     from render.mitsuba.scene import _emitter
     from render.names import BACKENDS
 
-    models = get_args(get_args(Light)[0])
-    assert len(models) == 6 and all(m in _emitter.registry for m in models)
-    assert set(_LIGHT_OBJECTS) | set(_WORLD_LIGHTS) == set(models)
+    models = set(get_args(get_args(Light)[0]))
+    assert models == set(LIGHT_MODELS) and all(m in _emitter.registry for m in models)
+    assert set(_LIGHT_OBJECTS) | set(_WORLD_LIGHTS) == models
     assert not set(_LIGHT_OBJECTS) & set(_WORLD_LIGHTS)
     assert tuple(_RENDERERS) == BACKENDS

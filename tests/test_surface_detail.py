@@ -14,13 +14,12 @@ from scenes.errors import SpecError
 from scenes.families import load_family_config, sample_scene
 from scenes.families.config import BumpDraw, GrainDraw
 from scenes.families.surface_detail import (
-    MAX_RELIEF,
     takes_bump,
     takes_grain,
     texel_size,
     uv_lengths,
 )
-from scenes.spec import MaterialSpec, ObjectSpec
+from scenes.spec import MAX_BUMP, MaterialSpec, ObjectSpec
 from scenes.texture_spec import Grain, grain_octaves
 from scenes.textures import texture_image
 
@@ -71,7 +70,7 @@ def test_detail_changes_only_the_grain_and_relief_of_textured_surfaces(family):
             assert takes_bump(obj)
             strength = obj.material.bump / texel_size(obj)
             assert (2.0 - 1e-9 <= strength <= 8.0 + 1e-9
-                    or obj.material.bump == MAX_RELIEF), (obj.name, strength)
+                    or obj.material.bump == MAX_BUMP), (obj.name, strength)
     assert bumped_surfaces > 0 and grained > 0
 
 

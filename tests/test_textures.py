@@ -14,13 +14,13 @@ from conftest import REPO
 from render.pipeline import render_sample
 from scenes.families import FAMILIES, load_family_config, sample_scene
 from scenes.spec import MaterialSpec, SceneSpec
+from scenes.strict import type_tags
 from scenes.texture_spec import (
     PROCEDURAL_MODELS,
     PROCEDURAL_TYPES,
     TEXTURE_MODELS,
     TEXTURE_TYPES,
     MixTexture,
-    kind_of,
 )
 from scenes.textures import texture_image
 from scenes.textures.paint import PAINTERS
@@ -252,4 +252,4 @@ def test_every_texture_model_has_one_painter_and_one_kind():
     assert PROCEDURAL_TYPES == ("noise", "checker", "stripes", "wood", "marble", "tiles",
                                 "dead_leaves", "color_noise", "voronoi", "warped", "text",
                                 "halftone")
-    assert PROCEDURAL_TYPES == tuple(kind_of(m) for m in PROCEDURAL_MODELS)
+    assert PROCEDURAL_TYPES == tuple(type_tags(m)[0] for m in PROCEDURAL_MODELS)

@@ -146,7 +146,7 @@ def bsdf_dict(m: MaterialSpec, assets: SampleAssets, bitmaps: dict | None = None
     height = f"height {m.bump!r} {key}"
     if height not in bitmaps:
         relief = assets.texture(m, field) @ (m.bump * LUMA).astype(np.float32)
-        bitmaps[height] = mi.Bitmap(relief[..., None].astype(np.float32))
+        bitmaps[height] = mi.Bitmap(relief[..., None])
     # outside the twosided wrapper, so that a back face's frame is tilted before the flip
     return {"type": "bumpmap", "height": _lookup(m, bitmaps[height]), "scale": 1.0,
             "bsdf": out}

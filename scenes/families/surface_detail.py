@@ -23,12 +23,10 @@ import numpy as np
 from scenes.families.common import log_uniform
 from scenes.families.config import BumpDraw, GrainDraw
 from scenes.material_library import draw_seed
-from scenes.spec import ObjectSpec
+from scenes.spec import MAX_BUMP, ObjectSpec
 
 #: Third seed words of the bump maps' and the grain's generators (the texture pool's is 1).
 BUMP_STREAM, GRAIN_STREAM = 2, 3
-#: ``MaterialSpec.bump``'s upper bound (m).
-MAX_RELIEF = 1.0
 
 
 def takes_bump(obj: ObjectSpec) -> bool:
@@ -108,7 +106,7 @@ def draw_bumps(objects: list[ObjectSpec], draw: BumpDraw, rng: np.random.Generat
         if not takes_bump(obj) or rng.random() >= draw.probability:
             continue
         strength = log_uniform(draw.strength, rng)
-        relief = min(strength * texel_size(obj), MAX_RELIEF)
+        relief = min(strength * texel_size(obj), MAX_BUMP)
         objects[k] = obj.updated(material=obj.material.updated(bump=relief))
         count += 1
     return count

@@ -15,11 +15,10 @@ from scenes.families.config import PHOTO_SCALE, TexturePool
 from scenes.material_library import HSV_SHARE, random_hsv
 from scenes.photos import copy_name, file_sha256, pool_images
 from scenes.spec import ObjectSpec
+from scenes.texture_spec import MAX_PHOTO_SPAN
 
 #: Third seed word of the pool's generator (the sampler's is ``[seed, index]``).
 POOL_STREAM = 1
-#: The largest span of one copy of a photo (``ImageTexture.scale``'s bound, UV units).
-MAX_SPAN = 16.0
 #: Range of the grey base colour a photo is multiplied by (its overall reflectance).
 PHOTO_GREY = (0.7, 1.0)
 
@@ -54,8 +53,9 @@ def draw_pool_textures(objects: list[ObjectSpec], pool: TexturePool, rng: np.ran
             continue
         path = images[unused.pop(int(rng.integers(len(unused))))]
         digest = file_sha256(path)
+        span = log_uniform(pool.scale or PHOTO_SCALE, rng) * per_width
         tex = {"type": "image", "path": str(path), "sha256": digest,
-               "scale": min(log_uniform(pool.scale or PHOTO_SCALE, rng) * per_width, MAX_SPAN),
+               "scale": min(span, MAX_PHOTO_SPAN),
                "rotation": float(rng.uniform(-180.0, 180.0))}
         if rng.random() < HSV_SHARE:
             tex["hsv"] = random_hsv(rng)
