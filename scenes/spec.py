@@ -443,14 +443,22 @@ class FogSpec(Strict):
     airlight: RGB | None = None
 
 
-class SensorSpec(Strict):
+#: Largest ``SensorSpec.sharpen`` (unsharp-mask amount) and the mask's Gaussian radius (px).
+MAX_SHARPEN = 4.0
+SHARPEN_SIGMA_PX = 2.0
+
+
+class SensorSpec(OmitsNone):
     """Camera sensor model of one view, applied to linear radiance (see render/imaging/sensor.py).
 
     ``exposure_ev`` scales by 2**ev; ``white_balance`` multiplies R, G, B; ``full_well``
     is the photo-electron count at value 1.0 (shot noise; 0 = noiseless); ``read_noise``
     the Gaussian std in linear units; ``gain`` multiplies signal and noise after capture;
-    ``vignetting`` in [0, 1] blends towards cos^4 falloff; ``jpeg_quality`` (1-95)
-    applies JPEG compression artefacts when set.
+    ``vignetting`` in [0, 1] blends towards cos^4 falloff; ``sharpen`` (when set) is a
+    signed sharpness (radius :data:`SHARPEN_SIGMA_PX`): above 0 the image processor's
+    unsharp-mask amount on the encoded image after the noise, below 0 a softer lens (a
+    blend of the radiance towards its blur before the noise, -1 the blur itself);
+    ``jpeg_quality`` (1-95) applies JPEG compression artefacts when set.
 
     ``metering`` ``auto`` meters the pair (render/imaging/exposure.py): the left view's linear
     luminance is scaled so its geometric mean lands on ``metering_key`` times
@@ -470,7 +478,10 @@ class SensorSpec(Strict):
     full_well: float = Field(default=0.0, ge=0)
     read_noise: float = Field(default=0.0, ge=0, le=1)
     vignetting: Unit = 0.0
+    sharpen: float | None = Field(default=None, ge=-1, le=MAX_SHARPEN)
     jpeg_quality: int | None = Field(default=None, ge=1, le=95)
+
+    OMIT_NONE = ("sharpen",)
 
 
 class SensorPair(Strict):

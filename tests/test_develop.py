@@ -155,3 +155,29 @@ def test_families_right_camera_is_a_twin_with_a_small_gain_and_colour_mismatch()
     pair, _ = sensor(exact, np.random.default_rng(0))
     assert pair["right"]["gain"] == 1.0
     assert SensorSpec(**pair["right"]) == SensorSpec(**pair["left"])
+
+
+def test_non_finite_radiance_develops_as_black():
+    """A path tracer's rare NaN or infinite pixel (Mitsuba gives a few on street scenes)
+    is taken as 0 radiance before exposure and noise, as the denoiser takes it: with shot
+    noise it would otherwise stop the sample (Poisson of NaN), or meter on NaN."""
+    from render.imaging.develop import develop
+    from render.rig import StereoRig
+
+    spec = wall_scene(None)
+    spec = spec.model_copy(update={"sensor": SensorPair(left=SensorSpec(
+        metering="auto", full_well=2000.0, read_noise=0.001))})
+    h, w = spec.rig.height, spec.rig.width
+    clean = np.random.default_rng(0).uniform(0.05, 0.5, (h, w, 3))
+    broken = clean.copy()
+    broken[3, 4] = np.nan
+    broken[5, 6, 1] = np.inf
+    zeroed = clean.copy()
+    zeroed[3, 4] = 0.0
+    zeroed[5, 6, 1] = 0.0
+    rig = StereoRig.from_spec(spec.rig)
+    images, linear, _ = develop(spec, rig, (broken, broken), (None, None))
+    expected, _, _ = develop(spec, rig, (zeroed, zeroed), (None, None))
+    assert all(np.isfinite(x).all() for x in linear)
+    for v in (0, 1):
+        np.testing.assert_array_equal(images[v], expected[v])

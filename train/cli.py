@@ -217,7 +217,8 @@ def _cmd_fit_camera(args: argparse.Namespace) -> int:
     from train.fit_camera import fit_camera, write_camera
 
     folder, fmt = parse_real(args.real)
-    camera = fit_camera(folder, fmt, args.limit, log=print)
+    camera = fit_camera(folder, fmt, args.limit, log=print, family=args.family,
+                        pilots=args.pilots, spp=args.spp)
     write_camera(camera, args.out)
     print(f"wrote {args.out}")
     return 0
@@ -378,6 +379,13 @@ def build_parser() -> argparse.ArgumentParser:
                    "FORMAT guessed when omitted)")
     p.add_argument("--out", type=Path, required=True, help="camera YAML to write")
     p.add_argument("--limit", type=_positive_int, help="use the first N pairs only")
+    p.add_argument("--family", type=Path, metavar="CONFIG",
+                   help="family config whose pilot renders through the camera set its "
+                   "sharpening and noise level (the config you will generate with)")
+    p.add_argument("--pilots", type=_positive_int,
+                   help="pilot samples of --family (default: train.fit_camera.PILOTS)")
+    p.add_argument("--spp", type=_positive_int,
+                   help="samples per pixel of the pilots (default: the config's)")
     p.set_defaults(func=_cmd_fit_camera)
 
     p = sub.add_parser("doctor", help="report libLLVM, Mitsuba variants, bpy and torch")

@@ -9,12 +9,15 @@ Estimated directly from the real pairs (any loader's format, with or without gro
   median of ``K1[0, 2] - K0[0, 2]``;
 * ``disparity``: the 1st to 99th percentile of the valid ground truth over all pairs
   (OpenCV SGBM's output where a pair has none);
-* exposure: ``sensor.metering_clip`` is the median share of saturated pixels;
-  ``sensor.key`` spans the pairs' geometric mean of the linear luminance (the quantity
-  the metering maps to the key), or, where the real pairs clip at least
+* exposure: ``sensor.key`` spans the pairs' geometric mean of the linear luminance (the
+  quantity the metering maps to the key), or, where the real pairs clip at least
   :data:`CLIPPING_CAMERA` of their pixels (a camera exposed for the scene that lets its
   sky burn out), the key's maximum: the metering's highlight cap then sets every pair's
-  exposure, so each clips the real share whatever the scene's dynamic range;
+  exposure, so each clips the real share whatever the scene's dynamic range, and
+  ``sensor.metering_clip`` is the median saturated share. A camera that does not clip
+  gets the largest share of its pairs as ``metering_clip`` (its highlight allowance: the
+  cap at the median, often 0, would let the one brightest pixel of a render, a specular
+  highlight or the sun, set the exposure of the whole image);
 * noise shape: in flat patches (the quietest fifth of the blurred gradient energy, not
   clipped) the robust variance of the high-pass residual ``I - G_1px * I`` per brightness
   bin, in linear units, fitted by non-negative least squares to ``x / full_well +
@@ -52,6 +55,11 @@ denoised render is, so that the camera's noise makes the column by itself:
    vertical misalignment stands for all of it, up to :data:`RECTIFICATION_ERRORS_PX`'s
    2 px (beyond that a rig does not count as rectified; what is left is recorded in
    ``fit.simulated``).
+
+With a family config (``--family``), the noise factor, the sharpness, a clipping
+camera's ``metering_clip`` and the rectification error are searched on pilot renders of
+that family through the camera instead (:mod:`train.fit_pilot`); the proxies' columns
+at the result are still recorded in ``fit.simulated``, the pilots' in ``fit.pilot``.
 """
 
 from __future__ import annotations
@@ -94,6 +102,8 @@ NOISE_FACTORS = np.geomspace(1 / 8, 8, 61)
 RECTIFICATION_ERRORS_PX = np.round(np.arange(0.0, 2.001, 0.1), 1)
 #: Shot / read noise shape used when the flat patches show no noise (a mid-range camera).
 FALLBACK_NOISE = (15000.0, 0.001)
+#: Pilot renders of ``--family`` (train/fit_pilot.py) unless the command says otherwise.
+PILOTS = 6
 #: The gray level (linear) at which :func:`noise_at` states a noise level.
 MID_GREY = 0.18
 
@@ -269,10 +279,10 @@ def clean_proxy(image: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def _sensor(full_well: float, read_noise: float, jpeg: bool, gain: float = 1.0,
-            colour: float = 0.0) -> SensorSpec:
+            colour: float = 0.0, sharpen: float | None = None) -> SensorSpec:
     return SensorSpec(full_well=full_well, read_noise=read_noise, gain=gain,
                       white_balance=[1.0 + colour / 2, 1.0, 1.0 - colour / 2],
-                      jpeg_quality=85 if jpeg else None)
+                      sharpen=sharpen, jpeg_quality=85 if jpeg else None)
 
 
 def _median(values: list[float]) -> float:
@@ -295,33 +305,50 @@ def search_noise(proxies: list[np.ndarray], shape: tuple[float, float], target: 
     return best[1], best[2]
 
 
+def proxy_residual(proxies: list[np.ndarray], where: list[np.ndarray],
+                   noise: tuple[float, float], gain: float, colour: float, jpeg: bool,
+                   sharpen: float | None, e: float) -> float:
+    """Median simulated lr_residual of the proxies at rectification error ``e`` (px): the
+    right view the proxy moved down by ``e / 2`` at gain ``1 + gain / 2``, each over
+    ``where`` (``(H, W)`` bool: its real pair's pixels of the real residual)."""
+    sims = []
+    for i, (p, region) in enumerate(zip(proxies, where, strict=True)):
+        left = apply_sensor(p, _sensor(*noise, jpeg, sharpen=sharpen), np.eye(3),
+                            np.random.default_rng([i, 0]))
+        moved = ndimage.shift(p, (e / 2, 0, 0), order=1, mode="nearest")
+        right = apply_sensor(moved, _sensor(*noise, jpeg, 1.0 + gain / 2, colour, sharpen),
+                             np.eye(3), np.random.default_rng([i, 1]))
+        sims.append(photometric_residual(left.astype(np.float64), right.astype(np.float64),
+                                         np.zeros(p.shape[:2]), region))
+    return _median([v for v in sims if v is not None])
+
+
 def search_rectification(proxies: list[np.ndarray], where: list[np.ndarray],
                          noise: tuple[float, float], gain: float, colour: float, target: float,
                          jpeg: bool) -> tuple[float, float]:
-    """(rectification error e in px, median simulated lr_residual) closest to ``target``;
-    each proxy's residual over ``where`` (``(H, W)`` bool: its real pair's pixels of the
-    real residual)."""
+    """(rectification error e in px, median simulated lr_residual) closest to ``target``
+    (:func:`proxy_residual` over :data:`RECTIFICATION_ERRORS_PX`)."""
     best = (np.inf, 0.0, 0.0)
-    lefts = [apply_sensor(p, _sensor(*noise, jpeg), np.eye(3), np.random.default_rng([i, 0]))
-             for i, p in enumerate(proxies)]
     for e in RECTIFICATION_ERRORS_PX:
-        sims = []
-        for i, (p, left, region) in enumerate(zip(proxies, lefts, where, strict=True)):
-            moved = ndimage.shift(p, (e / 2, 0, 0), order=1, mode="nearest")
-            right = apply_sensor(moved, _sensor(*noise, jpeg, 1.0 + gain / 2, colour),
-                                 np.eye(3), np.random.default_rng([i, 1]))
-            sims.append(photometric_residual(left.astype(np.float64), right.astype(np.float64),
-                                             np.zeros(p.shape[:2]), region))
-        sim = _median([v for v in sims if v is not None])
+        sim = proxy_residual(proxies, where, noise, gain, colour, jpeg, None, float(e))
         score = abs(np.log(max(sim, 1e-6) / target))
         if score < best[0]:
             best = (score, float(e), sim)
     return best[1], best[2]
 
 
-def fit_camera(folder: Path, fmt: str, limit: int | None = None, log=None) -> CameraFile:
+def fit_camera(folder: Path, fmt: str, limit: int | None = None, log=None,
+               family: Path | None = None, pilots: int | None = None,
+               spp: int | None = None) -> CameraFile:
     """The :class:`CameraFile` of the real pairs in ``folder`` (layout ``fmt``; the first
-    ``limit`` pairs): module docstring."""
+    ``limit`` pairs): module docstring. ``family``: a family config whose ``pilots``
+    (default :data:`PILOTS`) pilot renders (at ``spp``, else the config's) set the
+    sharpness, the noise level, a clipping camera's metering clip and the rectification
+    error (:mod:`train.fit_pilot`)."""
+    if family is not None:
+        from train.fit_pilot import check_family
+
+        check_family(family)
     data = open_dataset(fmt, folder)
     count = len(data) if limit is None else min(limit, len(data))
     if count == 0:
@@ -350,8 +377,11 @@ def fit_camera(folder: Path, fmt: str, limit: int | None = None, log=None) -> Ca
     for img in lefts:
         y = srgb_to_linear(img / 255.0) @ LINEAR_LUMA
         keys.append(float(np.exp(np.log(y[y > 0]).mean())))
-    clip = float(np.clip(np.median([saturated_share(img) for img in lefts]), 0.0, 0.5))
-    key = [1.0, 1.0] if clip >= CLIPPING_CAMERA else [min(keys), max(keys)]
+    shares = [saturated_share(img) for img in lefts]
+    clip = float(np.clip(np.median(shares), 0.0, 0.5))
+    clipping = clip >= CLIPPING_CAMERA
+    key = [1.0, 1.0] if clipping else [min(keys), max(keys)]
+    metering_clip = clip if clipping else float(np.clip(max(shares), 0.0, 0.5))
     means = np.array([srgb_to_linear(img / 255.0).reshape(-1, 3).mean(axis=0) for img in lefts])
     balance = means / means[:, 1:2]
     jitter = float(np.clip(np.abs(balance / balance.mean(axis=0) - 1).max(), 0.0, 0.5))
@@ -370,47 +400,84 @@ def fit_camera(folder: Path, fmt: str, limit: int | None = None, log=None) -> Ca
             [(img, s["calib"][k].numpy().astype(np.float64)) for s in samples
              for img, k in ((hwc_levels(s["left"]), "K0"), (hwc_levels(s["right"]), "K1"))])
     shape = noise_shape(lefts)
-    say(f"direct: key {min(keys):.3f}-{max(keys):.3f}, clip {clip:.4f}, vignetting "
-        f"{vignetting:.3f}, noise shape full well {shape[0]:.0f} e- read {shape[1]:.5f}, "
-        f"L/R gain {lr_gain:.3f} (mismatch {gain:.3f}), colour {colour:.3f}, blockiness "
-        f"{block:.3f}")
+    say(f"direct: key {min(keys):.3f}-{max(keys):.3f}, clip {clip:.4f} (metering clip "
+        f"{metering_clip:.4f}), vignetting {vignetting:.3f}, noise shape full well "
+        f"{shape[0]:.0f} e- read {shape[1]:.5f}, L/R gain {lr_gain:.3f} (mismatch "
+        f"{gain:.3f}), colour {colour:.3f}, blockiness {block:.3f}")
 
     proxies = [clean_proxy(img, real["noise_sigma"] or 1.0) for img in lefts]
-    k, sim_noise = search_noise(proxies, shape, max(real["noise_sigma"] or 0.0, 0.05), jpeg)
+    target_noise = max(real["noise_sigma"] or 0.0, 0.05)
+    k, sim_noise = search_noise(proxies, shape, target_noise, jpeg)
     noise = (shape[0] / k**2, shape[1] * k)
-    where = [residual_region(s) for s in samples]
-    e, sim_lr = (search_rectification(proxies, where, noise, gain, colour, real["lr_residual"],
-                                      jpeg) if real["lr_residual"] else (0.0, 0.0))
     say(f"searched: noise factor {k:.3f} (noise sigma {sim_noise:.2f} vs real "
-        f"{real['noise_sigma']:.2f}), rectification error {e:.2f} px (L/R residual "
-        f"{sim_lr:.2f} vs real {real['lr_residual'] or 0:.2f})")
-    sim_sat = _median([saturated_share(apply_sensor(p, _sensor(*noise, jpeg), np.eye(3),
-                                                    np.random.default_rng([i, 0])))
-                       for i, p in enumerate(proxies)])
-    sim_grad = _median([gradient_statistics(apply_sensor(
-        p, _sensor(*noise, jpeg), np.eye(3), np.random.default_rng([i, 0])).astype(float))[0]
-        for i, p in enumerate(proxies)])
-    simulated = {"noise_sigma": sim_noise, "saturated": sim_sat, "gradient_median": sim_grad,
+        f"{real['noise_sigma']:.2f})")
+
+    def sensor_block(noise: tuple[float, float], clip: float, sharpen: float | None) -> dict:
+        block = {"metering": "auto", "key": key, "metering_clip": clip,
+                 "exposure_ev": [0.0, 0.0], "deliberate_exposure": 0.0,
+                 "white_balance_jitter": jitter, "noise": 1.0,
+                 "full_well": [noise[0], noise[0]], "read_noise": [noise[1], noise[1]],
+                 "heavy_noise": 0.0, "vignetting": [vignetting, vignetting],
+                 "left_right_asymmetry": 0.0, "camera_mismatch_gain": gain,
+                 "camera_mismatch_colour": colour, "jpeg": 1.0 if jpeg else 0.0}
+        return block if sharpen is None else {**block, "sharpen": [sharpen, sharpen]}
+
+    rig = {"width": int(width), "height": int(height), "fx": [min(fx), max(fx)],
+           "baseline": [min(base), max(base)], "doffs": doffs}
+    where = [residual_region(s) for s in samples]
+    sharpen, pilot = None, None
+    if family is None:
+        e, sim_lr = (search_rectification(proxies, where, noise, gain, colour,
+                                          real["lr_residual"], jpeg)
+                     if real["lr_residual"] else (0.0, 0.0))
+    else:
+        from train.fit_pilot import (  # imports the renderer
+            FIT_SHARPEN,
+            fit_on_pilots,
+            render_pilots,
+        )
+
+        draft = CameraFile.model_validate({"rig": rig, "disparity": [d_low, d_high],
+                                           "sensor": sensor_block(noise, metering_clip, None)})
+        fitted = fit_on_pilots(render_pilots(family, draft, pilots or PILOTS, spp, say),
+                               {**real, "noise_sigma": target_noise}, clipping)
+        at, pilot = fitted.setting, fitted.columns
+        sharpen, e = at.sharpen, at.rectification
+        noise = (noise[0] / at.noise_factor**2, noise[1] * at.noise_factor)
+        metering_clip = metering_clip if at.metering_clip is None else at.metering_clip
+        sim_lr = (proxy_residual(proxies, where, noise, gain, colour, jpeg, sharpen, e)
+                  if real["lr_residual"] else 0.0)
+        say(f"pilots: sharpen {sharpen:.2f}, noise factor {at.noise_factor:.3f}, metering clip "
+            f"{metering_clip:.4f}, rectification error {e:.2f} px: "
+            + ", ".join(f"{k} {v:.4g} (real {real[k] or 0:.4g})" for k, v in pilot.items()))
+        for end, lacks in ((FIT_SHARPEN, "smoother"), (-1.0, "sharper")):
+            if abs(sharpen - end) < 0.02 and abs(np.log(pilot["gradient_median"]
+                                                        / real["gradient_median"])) > 0.1:
+                say(f"note: sharpen at its bound {end:g} and the pilots' median gradient "
+                    f"{pilot['gradient_median']:.2f} against the real "
+                    f"{real['gradient_median']:.2f}: the family's scenes are {lacks} than the "
+                    f"real pairs at this size")
+    say(f"searched: rectification error {e:.2f} px (L/R residual {sim_lr:.2f} vs real "
+        f"{real['lr_residual'] or 0:.2f})")
+    developed = [apply_sensor(p, _sensor(*noise, jpeg, sharpen=sharpen), np.eye(3),
+                              np.random.default_rng([i, 0])) for i, p in enumerate(proxies)]
+    simulated = {"noise_sigma": _median([noise_sigma(x) for x in developed]),
+                 "saturated": _median([saturated_share(x) for x in developed]),
+                 "gradient_median": _median([gradient_statistics(x.astype(float))[0]
+                                             for x in developed]),
                  "lr_residual": sim_lr}
 
     return CameraFile.model_validate({
-        "rig": {"width": int(width), "height": int(height), "fx": [min(fx), max(fx)],
-                "baseline": [min(base), max(base)], "doffs": doffs},
-        "disparity": [d_low, d_high],
-        "sensor": {"metering": "auto", "key": key, "metering_clip": clip,
-                   "exposure_ev": [0.0, 0.0], "deliberate_exposure": 0.0,
-                   "white_balance_jitter": jitter, "noise": 1.0,
-                   "full_well": [noise[0], noise[0]], "read_noise": [noise[1], noise[1]],
-                   "heavy_noise": 0.0, "vignetting": [vignetting, vignetting],
-                   "left_right_asymmetry": 0.0, "camera_mismatch_gain": gain,
-                   "camera_mismatch_colour": colour, "jpeg": 1.0 if jpeg else 0.0},
+        "rig": rig, "disparity": [d_low, d_high],
+        "sensor": sensor_block(noise, metering_clip, sharpen),
         "miscalibration": {"probability": 1.0, "roll": [0.0, 0.0], "pitch": [0.0, 0.0],
                            "yaw": [0.0, 0.0], "focal_scale": [0.0, 0.0], "cy_offset": [-e, e]},
         "fit": {"source": str(folder), "format": fmt, "pairs": count,
                 "real": {k: float(v) for k, v in real.items() if v is not None},
                 "simulated": simulated, "lr_gain": lr_gain,
                 "colour_balance": [float(v) for v in balance.mean(axis=0)],
-                "blockiness": block}})
+                "blockiness": block, "family": None if family is None else str(family),
+                "pilot": pilot}})
 
 
 def write_camera(camera: CameraFile, out: Path) -> None:

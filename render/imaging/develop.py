@@ -1,6 +1,7 @@
 """From the renderer's linear radiance of both views to the two 8-bit camera images.
 
-Per pair, in this order: fog compositing (``fog.mode: composite``, render/imaging/fog.py, with
+Per pair, in this order: non-finite radiance to 0 (a path tracer's rare NaN or infinite
+sample: what the denoiser's input gets too, render/imaging/denoise.py) -> fog compositing (``fog.mode: composite``, render/imaging/fog.py, with
 each view's exact transmittance) -> metered exposure (render/imaging/exposure.py, one per pair)
 -> sensor model per view (render/imaging/sensor.py: white balance, vignetting, shot and read
 noise, sRGB, JPEG), its noise from ``default_rng([render.seed, view, 0x5E])``. Ground
@@ -40,6 +41,7 @@ def develop(spec: SceneSpec, rig: StereoRig, linear: tuple[np.ndarray, np.ndarra
                        tuple[np.ndarray, np.ndarray] | None]:
     """(uint8 sRGB images, linear radiance after fog, uint8 sRGB clean pass or None
     without ``clean_pass``) of both views, each (H, W, 3)."""
+    linear = tuple(np.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0) for x in linear)
     linear = fogged(spec, linear, truths)
     exposure = pair_exposure(linear[0], spec.sensor)
     images = tuple(apply_sensor(linear[v], spec.sensor.view(v), rig.K(v),

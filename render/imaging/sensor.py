@@ -2,14 +2,21 @@
 
 Order of operations (per view, deterministic from an explicit generator):
 exposure (x 2**(ev + bias), or the pair's metered exposure of render/imaging/exposure.py) and
-white balance -> vignetting ((1 - v) + v cos^4 of the pixel's off-axis angle, from K)
--> shot noise (Poisson in photo-electrons, ``full_well`` at 1.0) -> gain -> read noise
-(Gaussian, linear units) -> clip to [0, 1] -> sRGB encoding and 8-bit rounding ->
-optional JPEG round trip at ``jpeg_quality``. With the defaults the model is the
-identity before encoding.
+white balance -> lens softness (``sharpen < 0``, below) -> vignetting ((1 - v) + v cos^4 of
+the pixel's off-axis angle, from K) -> shot noise (Poisson in photo-electrons,
+``full_well`` at 1.0) -> gain -> read noise (Gaussian, linear units) -> clip to [0, 1] ->
+sRGB encoding -> processor sharpening (``sharpen > 0``) -> 8-bit rounding -> optional JPEG
+round trip at ``jpeg_quality``. With the defaults the model is the identity before
+encoding.
+
+``sharpen`` is one signed sharpness: the image plus ``sharpen`` times its difference to
+its Gaussian blur of ``SHARPEN_SIGMA_PX`` (per channel, :func:`unsharp`). Above 0 it is
+the image processor's unsharp mask on the encoded image, after the noise, which it
+sharpens too (clipped to [0, 1]); below 0 a blend towards the blur (-1: the blur itself)
+of the linear radiance before the noise, as a softer lens gives.
 
 The clean pass (:func:`clean_sensor`) is the same chain without its noise, vignetting and
-compression: exposure, white balance, gain and sRGB encoding only.
+compression: exposure, white balance, lens softness, gain, sRGB encoding and sharpening.
 """
 
 from __future__ import annotations
@@ -18,9 +25,10 @@ import io
 
 import numpy as np
 from PIL import Image
+from scipy import ndimage
 
 from scenes.colour import linear_to_srgb
-from scenes.spec import SensorSpec
+from scenes.spec import SHARPEN_SIGMA_PX, SensorSpec
 
 
 def clean_sensor(sensor: SensorSpec) -> SensorSpec:
@@ -44,6 +52,14 @@ def vignetting_factor(k: np.ndarray, width: int, height: int, strength: float) -
     return (1.0 - strength) + strength * off_axis_cos4(k, width, height)
 
 
+def unsharp(image: np.ndarray, amount: float) -> np.ndarray:
+    """(H, W, 3) ``image + amount * (image - blur)``, the blur Gaussian of
+    ``SHARPEN_SIGMA_PX`` per channel (border: nearest)."""
+    blurred = ndimage.gaussian_filter(image, (SHARPEN_SIGMA_PX, SHARPEN_SIGMA_PX, 0),
+                                      mode="nearest")
+    return image + amount * (image - blurred)
+
+
 def apply_sensor(linear: np.ndarray, sensor: SensorSpec, k: np.ndarray,
                  rng: np.random.Generator, exposure: float | None = None) -> np.ndarray:
     """(H, W, 3) linear radiance -> (H, W, 3) uint8 sRGB through ``sensor``; ``exposure``
@@ -54,6 +70,8 @@ def apply_sensor(linear: np.ndarray, sensor: SensorSpec, k: np.ndarray,
         exposure = 2.0 ** (sensor.exposure_ev + sensor.exposure_bias_ev)
     x = np.asarray(linear, dtype=np.float64) * exposure
     x = x * np.asarray(sensor.white_balance)[None, None, :]
+    if sensor.sharpen is not None and sensor.sharpen < 0:
+        x = unsharp(x, sensor.sharpen)
     if sensor.vignetting > 0:
         x = x * vignetting_factor(k, w, h, sensor.vignetting)[..., None]
     if sensor.full_well > 0:
@@ -62,7 +80,10 @@ def apply_sensor(linear: np.ndarray, sensor: SensorSpec, k: np.ndarray,
     x = x * sensor.gain
     if sensor.read_noise > 0:
         x = x + rng.normal(0.0, sensor.read_noise, x.shape)
-    img = np.round(linear_to_srgb(x) * 255.0).astype(np.uint8)
+    encoded = linear_to_srgb(x)
+    if sensor.sharpen is not None and sensor.sharpen > 0:
+        encoded = np.clip(unsharp(encoded, sensor.sharpen), 0.0, 1.0)
+    img = np.round(encoded * 255.0).astype(np.uint8)
     if sensor.jpeg_quality is not None:
         buf = io.BytesIO()
         Image.fromarray(img).save(buf, format="JPEG", quality=sensor.jpeg_quality)

@@ -21,13 +21,19 @@ from pydantic import Field, ValidationError
 
 from scenes.errors import SpecError
 from scenes.families.config import MiscalibrationRanges, Range, RigRanges, SensorRanges
-from scenes.strict import Strict, format_validation_error, read_structured, resolve_path
+from scenes.strict import (
+    OmitsNone,
+    Strict,
+    format_validation_error,
+    read_structured,
+    resolve_path,
+)
 
 #: The statistics (``train.stats`` keys) the fit scores and records.
 Columns = dict[str, float]
 
 
-class CameraFit(Strict):
+class CameraFit(OmitsNone):
     """What the fit measured on the real pairs (informational; docs/realism.md).
 
     ``source`` / ``format`` / ``pairs``: the real data set. ``real``: its median of each
@@ -35,7 +41,13 @@ class CameraFit(Strict):
     applied to the clean proxies at the fitted setting. ``lr_gain``: median linear
     right / left level of matched pixels; ``colour_balance``: mean linear R, G, B over
     the pairs relative to G; ``blockiness``: the 8x8 JPEG block-edge ratio (1 = none).
+    ``family`` / ``pilot`` (a fit with ``--family``): the family config whose pilot
+    renders set the sharpness, the noise level, a clipping camera's metering clip and the
+    rectification error, and those renders' columns (noise sigma, saturation, median
+    gradient, L/R residual) through the fitted camera (train/fit_pilot.py).
     """
+
+    OMIT_NONE = ("family", "pilot")
 
     source: str
     format: str
@@ -45,6 +57,8 @@ class CameraFit(Strict):
     lr_gain: float = Field(gt=0)
     colour_balance: Annotated[list[float], Field(min_length=3, max_length=3)]
     blockiness: float = Field(ge=0)
+    family: str | None = None
+    pilot: Columns | None = None
 
 
 class CameraFile(Strict):
@@ -68,12 +82,14 @@ def load_camera(path: Path | str) -> CameraFile:
         raise SpecError(format_validation_error(exc, str(path))) from None
 
 
-def with_camera(data: dict, config: Path) -> dict:
-    """Family config ``data`` (read from file ``config``) with its ``camera`` applied:
-    ``rig`` and ``sensor`` replaced by the camera's, ``disparity: camera`` by the
-    camera's range, ``miscalibration`` by the camera's where it has one, ``camera`` by
-    :class:`~scenes.families.config.CameraSource`. A config without ``camera`` is
-    returned unchanged (``disparity: camera`` is then an error)."""
+def with_camera(data: dict, config: Path, camera: CameraFile | None = None) -> dict:
+    """Family config ``data`` (read from file ``config``) with its ``camera`` applied
+    (:func:`apply_camera`, ``camera`` by :class:`~scenes.families.config.CameraSource`).
+    A config without ``camera`` is returned unchanged (``disparity: camera`` is then an
+    error). ``camera`` given (a camera being fitted, ``fit-camera --family``): applied
+    instead of the file the config names, or of none."""
+    if camera is not None and isinstance(data, dict):
+        return apply_camera(data, camera, None)
     if not isinstance(data, dict) or "camera" not in data:
         if isinstance(data, dict) and data.get("disparity") == "camera":
             raise SpecError(f"{config}: disparity: 'camera' needs a camera file "
@@ -84,11 +100,18 @@ def with_camera(data: dict, config: Path) -> dict:
         raise SpecError(f"{config}: camera: a path to a camera file (mocha-synth fit-camera), "
                         f"got {name!r}")
     path = resolve_path(name, config.parent.resolve()).resolve()
-    camera = load_camera(path)
+    return apply_camera(data, load_camera(path), {
+        "file": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest()})
+
+
+def apply_camera(data: dict, camera: CameraFile, source: dict | None) -> dict:
+    """``data`` with ``rig`` and ``sensor`` replaced by ``camera``'s, ``miscalibration``
+    where the camera has one, ``disparity: camera`` by the camera's range, and ``camera``
+    by ``source`` (left out when None)."""
     out = {**data, "rig": camera.rig.model_dump(mode="json"),
-           "sensor": camera.sensor.model_dump(mode="json"),
-           "camera": {"file": str(path),
-                      "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}}
+           "sensor": camera.sensor.model_dump(mode="json"), "camera": source}
+    if source is None:
+        out.pop("camera")
     if camera.miscalibration is not None:
         out["miscalibration"] = camera.miscalibration.model_dump(mode="json")
     if data.get("disparity") == "camera":

@@ -109,6 +109,8 @@ def sensor(cfg: SensorRanges, rng: np.random.Generator, dark: bool = False
             s["read_noise"] = uniform(read, rng)
         if rng.random() < cfg.jpeg:
             s["jpeg_quality"] = int(rng.integers(70, 96))
+        if cfg.sharpen is not None:
+            s["sharpen"] = uniform(cfg.sharpen, rng)
         return s
 
     left = one()

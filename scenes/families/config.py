@@ -205,6 +205,10 @@ class SensorRanges(Strict):
     resolved config, so corpora made before the key existed resume unchanged. YAML reads
     a bare ``on`` / ``off`` as true / false; both spellings are accepted.
 
+    ``sharpen`` (unset by default, and then left out of the resolved config): the image
+    processor's unsharp-mask amount, drawn per sample (``SensorSpec.sharpen``; a fitted
+    camera's, ``mocha-synth fit-camera --family``).
+
     ``clean_pass: true`` also keeps each sample's clean pass (``im0_clean.png``,
     ``im1_clean.png``: the same render before noise, vignetting and JPEG; docs/training-data.md);
     ``false`` (default) is left out of the resolved config, as ``model: on`` is.
@@ -240,6 +244,7 @@ class SensorRanges(Strict):
     camera_mismatch_gain: float = Field(default=0.08, ge=0, le=0.5)
     camera_mismatch_colour: float = Field(default=0.03, ge=0, le=0.5)
     jpeg: Prob = 0.0
+    sharpen: _bounded(SensorSpec, "sharpen") | None = None
 
     @field_validator("model", mode="before")
     @classmethod
@@ -253,6 +258,8 @@ class SensorRanges(Strict):
             data.pop("model", None)
         if not self.clean_pass:
             data.pop("clean_pass", None)
+        if self.sharpen is None:
+            data.pop("sharpen", None)
         return data
 
 
@@ -678,13 +685,15 @@ def smallest_flying_object(cfg: FamilyConfig) -> float:
     return min(cfg.flying.size.low * view, 0.45 * (far / FAR_FRACTION - near))
 
 
-def load_family_config(path: Path | str) -> FamilyConfig:
+def load_family_config(path: Path | str, camera=None) -> FamilyConfig:
     """Read and validate a family YAML file (errors name the file and key); relative
-    paths in it (``textures.pool``, ``camera``) are taken from the file's folder."""
+    paths in it (``textures.pool``, ``camera``) are taken from the file's folder.
+    ``camera``: a :class:`~scenes.families.camera.CameraFile` applied in place of the
+    one the file names (or of none)."""
     from scenes.families.camera import with_camera
 
     path = Path(path)
-    data = with_camera(read_structured(path), path)
+    data = with_camera(read_structured(path), path, camera)
     try:
         return FamilyConfig.model_validate(data, context={"base_dir": path.parent.resolve()})
     except ValidationError as exc:
