@@ -142,13 +142,12 @@ def slope(points: list[tuple[float, float]]) -> float | None:
 
 def first_job(config: Path, size, spp: int):
     """Sample 0 of ``config`` at ``size`` as ``generate`` would send it to a worker."""
-    from render.corpus.engines import Job
+    from render.corpus.engines import FamilyJob
     from scenes.families import load_family_config
 
     cfg = load_family_config(config)
     rig = cfg.rig.model_copy(update={"width": size[0], "height": size[1]})
-    payload = {"config": cfg.model_copy(update={"rig": rig}), "seed": 0, "spp": spp}
-    return Job(0, "family", payload, {})
+    return FamilyJob(0, cfg.model_copy(update={"rig": rig}), 0, spp)
 
 
 def start_cost(config: Path, size, spp: int) -> dict:

@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from render.corpus.engines import Job, run_corpus
+from render.corpus.engines import FamilyJob, SceneJob, run_corpus
 from render.names import DEFAULT_BACKEND
 from render.paths import check_output_folder
 from render.pipeline import RenderStats, render_sample
@@ -42,9 +42,8 @@ def render_stress(suite: str, out: Path, width: int = 320, height: int = 240,
                         f"{', '.join([*SUITE_NAMES, 'all'])})")
     out = check_output_folder(out, resumable=True)
     rig = default_rig(width, height)
-    jobs = [Job(i, "spec", {"scene": case.scene, "spp": spp},
-                {"family": f"stress/{name}", "suite": name, "case": case.name,
-                 "params": case.params})
+    jobs = [SceneJob(i, case.scene, spp, {"family": f"stress/{name}", "suite": name,
+                                          "case": case.name, "params": case.params})
             for i, (name, case) in enumerate(suite_cases(suite, rig, seed))]
     meta = {"kind": "stress", "seed": seed,
             "config": {"suite": suite, "width": width, "height": height, "spp": spp}}
@@ -73,8 +72,7 @@ def generate(config: Path, out: Path, n: int, seed: int = 0, spp: int | None = N
     focused = None
     if focus is not None:
         cfg, focused = focus_config(cfg, focus)
-    payload = {"config": cfg, "seed": seed, "spp": spp}
-    jobs = [Job(i, "family", payload, {}) for i in range(n)]
+    jobs = [FamilyJob(i, cfg, seed, spp) for i in range(n)]
     meta = {"kind": "corpus", "seed": seed, "config": cfg.model_dump(mode="json"),
             "spp_override": spp, "backend": backend}
     if cfg.textures is not None:  # resuming needs the same pool content

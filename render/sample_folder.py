@@ -25,7 +25,7 @@ from render.io import (
     write_text,
 )
 from render.masks import nocc_from_masks
-from render.paths import check_output_folder, temporary
+from render.paths import temporary
 from render.rig import StereoRig
 from render.truth.layers import write_second_layer
 from render.truth.views import ViewTruth
@@ -163,13 +163,16 @@ def externalised(spec: SceneSpec, folder: Path, base_dir: Path | None = None) ->
 
 
 def atomic_folder(target: Path, fill: Callable[[Path], None], overwrite: bool = False) -> None:
-    """Create ``target`` by running ``fill(tmp)`` on a temporary sibling, then renaming.
+    """Create ``target`` by running ``fill(tmp)`` on a temporary sibling, then renaming
+    (an existing ``target`` is replaced only with ``overwrite``: it is then moved aside
+    and removed after the rename).
 
-    Raises :class:`SpecError` if ``target`` exists and ``overwrite`` is false, or cannot
-    be written (:func:`render.paths.check_output_folder`). On any exception the temporary
-    folder is removed and ``target`` is left as it was.
+    ``target`` is the caller's, checked before any work (:func:`render.paths.
+    check_output_folder`: writable, and new unless ``overwrite``). On any exception the
+    temporary folder is removed and ``target`` is left as it was.
     """
-    target = check_output_folder(target, overwrite)
+    if target.exists() and not overwrite:
+        raise SpecError(f"{target}: already exists")
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = temporary(target)
     shutil.rmtree(tmp, ignore_errors=True)

@@ -20,7 +20,7 @@ from PIL import Image
 
 from render.corpus import engines
 from render.corpus.dataset import Dataset
-from render.corpus.engines import KILL_ENV, Job, run_corpus
+from render.corpus.engines import KILL_ENV, SceneJob, run_corpus
 from train.cli import _report
 
 SMALL = """family: flying
@@ -114,7 +114,7 @@ def test_a_failing_sample_is_recorded_and_the_others_finish(tmp_path):
     bad = json.loads(json.dumps(good))
     bad["objects"].append({"name": "asset", "shape": {"type": "mesh",
                                                       "path": str(tmp_path / "bad.ply")}})
-    jobs = [Job(i, "spec", {"scene": s}, {}) for i, s in enumerate([good, bad, good])]
+    jobs = [SceneJob(i, s) for i, s in enumerate([good, bad, good])]
     counts = run_corpus(tmp_path / "ds", jobs, {"kind": "test", "seed": 0, "config": {}})
     assert counts == {"done": 2, "skipped": 0, "failed": 1}
     lines = Dataset(tmp_path / "ds").read_manifest()
@@ -158,7 +158,7 @@ def recycled_pool_run(tmp_path: Path, monkeypatch, n: int) -> dict[int, list[int
     """``n`` tiny jobs in process and on a 2-worker pool (with the caller's recycling
     settings): asserts the same sample files; returns the jobs each pool worker pid got,
     and asserts every replaced worker was stopped."""
-    jobs = [Job(i, "spec", {"scene": wall_scene(spp=1)}, {}) for i in range(n)]
+    jobs = [SceneJob(i, wall_scene(spp=1)) for i in range(n)]
     meta = {"kind": "test", "seed": 0, "config": {}}
     assert run_corpus(tmp_path / "one", jobs, meta)["done"] == n
     served: dict[int, list[int]] = {}

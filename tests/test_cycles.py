@@ -203,13 +203,13 @@ def test_generate_with_cycles_images_passes_check(tmp_path):
 @pytest.mark.bpy
 def test_pool_workers_start_after_bpy_was_imported_here(tmp_path):
     """A driver that rendered with Cycles in-process can still start Cycles workers."""
-    from render.corpus.engines import Job, run_corpus
+    from render.corpus.engines import SceneJob, run_corpus
 
     fresh_session(object())  # bpy imported here: its script folders join sys.path
     scene = scene_dict(rig_dict(width=24, height=18), [{
         "name": "wall", "shape": {"type": "rectangle"},
         "to_world": affine((4, 4, 1), (0, 0, 3))}], spp=2)
-    jobs = [Job(i, "spec", {"scene": scene}, {}) for i in range(2)]
+    jobs = [SceneJob(i, scene) for i in range(2)]
     counts = run_corpus(tmp_path / "ds", jobs, {"kind": "test", "seed": 0, "config": {}},
                         workers=2, backend="cycles")
     assert counts == {"done": 2, "skipped": 0, "failed": 0}

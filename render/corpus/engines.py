@@ -1,8 +1,9 @@
 """Corpus generation engines: in-process, a local process pool, or Ray tasks.
 
-A job is one sample: ``Job(index, kind, payload)`` where ``kind`` is ``"family"``
-(payload: the typed :class:`FamilyConfig`, dataset seed, spp override) or ``"spec"``
-(payload: a scene dict). Workers build the scene, render it into
+A job is one sample: a :class:`FamilyJob` (sample ``index`` of a validated
+:class:`~scenes.families.config.FamilyConfig` at a dataset seed) or a :class:`SceneJob` (a
+scene dict), each with an optional spp override and the manifest keys it adds. Workers
+build the scene (``job.build()``), render it into
 ``samples/NNNNNN`` (atomic folder) and return its manifest entry; only the driver
 appends manifest lines, so the manifest never holds a line for an unfinished sample.
 A failing job is retried once, then recorded as ``failed`` with its error (in the
@@ -34,15 +35,19 @@ import time
 import traceback
 from collections.abc import Callable, Iterable
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from multiprocessing import connection, get_context
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from render.corpus.dataset import Dataset, sample_id
 from render.names import DEFAULT_BACKEND, ENGINES
 from render.paths import drop_stale_temporaries
 from scenes.errors import SpecError
+
+if TYPE_CHECKING:
+    from scenes.families.config import FamilyConfig
+    from scenes.spec import SceneSpec
 
 #: Attempts per sample before it is recorded as failed.
 ATTEMPTS = 2
@@ -70,26 +75,51 @@ class WorkerDied(Exception):
 
 
 @dataclass(frozen=True)
-class Job:
+class FamilyJob:
+    """Sample ``index`` of the family config ``config`` (validated once by the driver) for
+    dataset ``seed``; ``spp`` overrides the config's; ``extra``: manifest keys."""
+
     index: int
-    kind: str  # "family" or "spec"
-    payload: dict[str, Any]
-    extra: dict[str, Any]
+    config: FamilyConfig
+    seed: int
+    spp: int | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def clean_pass(self) -> bool:
+        """Whether the sample keeps its clean pass (``sensor: {clean_pass: true}``)."""
+        return self.config.sensor.clean_pass
+
+    def build(self) -> tuple[SceneSpec, dict[str, Any]]:
+        """The scene and the manifest keys of its draw (``family``, ``params``)."""
+        from scenes.families import sample_scene
+
+        spec, params = sample_scene(self.config, self.seed, self.index)
+        return spec.with_spp(self.spp), {"family": self.config.family, "params": params}
 
 
-def build_spec(job: Job):
-    """The SceneSpec (and manifest parameters) of one job."""
-    from scenes.families import sample_scene
-    from scenes.spec import SceneSpec
+@dataclass(frozen=True)
+class SceneJob:
+    """One scene dict (validated by the worker, errors naming ``sample <index>``);
+    ``spp`` overrides its own; ``extra``: manifest keys (a stress case's suite, name and
+    parameters)."""
 
-    if job.kind == "family":
-        cfg = job.payload["config"]  # a FamilyConfig, validated once by the driver
-        spec, params = sample_scene(cfg, job.payload["seed"], job.index)
-        extra = {"family": cfg.family, "params": params}
-    else:
-        spec = SceneSpec.from_dict(job.payload["scene"], source=f"sample {job.index}")
-        extra = {}
-    return spec.with_spp(job.payload.get("spp")), extra
+    index: int
+    scene: dict[str, Any]
+    spp: int | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    clean_pass = False
+
+    def build(self) -> tuple[SceneSpec, dict[str, Any]]:
+        """The scene (no manifest keys of its own)."""
+        from scenes.spec import SceneSpec
+
+        return SceneSpec.from_dict(self.scene, source=f"sample {self.index}").with_spp(self.spp), {}
+
+
+#: One sample to render.
+Job = FamilyJob | SceneJob
 
 
 def render_job(root: str, job: Job, backend: str = DEFAULT_BACKEND) -> dict[str, Any]:
@@ -102,13 +132,12 @@ def render_job(root: str, job: Job, backend: str = DEFAULT_BACKEND) -> dict[str,
 
     ds = Dataset(Path(root))
     try:
-        spec, extra = build_spec(job)
+        spec, extra = job.build()
         if os.environ.get(KILL_ENV) == str(job.index):
             os.kill(os.getpid(), signal.SIGKILL)
         t0 = time.perf_counter()
-        clean = job.kind == "family" and job.payload["config"].sensor.clean_pass
         stats = render_sample(spec, ds.sample_dir(job.index), overwrite=True, backend=backend,
-                              clean_pass=clean)
+                              clean_pass=job.clean_pass)
         return ds.entry_for(job.index, {"seed": spec.render.seed, **extra, **job.extra,
                                         "render_s": round(time.perf_counter() - t0, 3)},
                             stats.files)

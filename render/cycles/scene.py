@@ -315,10 +315,10 @@ def sunsky_parts(spec: SceneSpec, index: int) -> tuple[np.ndarray, np.ndarray, n
     (W/m^2/sr, Cycles' layout), the unit direction towards the sun, the sun's RGB
     irradiance on a surface facing it (W/m^2), and its angular diameter in radians.
     """
-    from render.mitsuba.scene import light_entries
+    from render.mitsuba.scene import emitter_entry
 
     light = spec.lights[index]
-    entry = light_entries(spec, environments=False)[f"l{index}"]
+    entry = emitter_entry(spec, index)
     w, h = SKY_SIZE
     sky = _emitter_radiance({**entry, "sun_scale": 0.0}, _equirect_directions(w, h))
     sun = np.asarray(light.sun_direction, float)
@@ -357,11 +357,10 @@ def _world(bpy, scene, spec: SceneSpec, base_dir=None):
     w, h = ENVMAP_SIZE if envs else SKY_SIZE
     image = np.zeros((h, w, 3)) + constant
     if envs:
-        from render.mitsuba.scene import light_entries
+        from render.mitsuba.scene import emitter_entry
 
-        entries = light_entries(spec, base_dir)
         for j in envs:
-            image += _emitter_radiance(entries[f"l{j}"],
+            image += _emitter_radiance(emitter_entry(spec, j, base_dir),
                                        _equirect_directions(w, h)).reshape(h, w, 3)
     for j in skies:
         sky, sun, irradiance, aperture = sunsky_parts(spec, j)

@@ -302,6 +302,11 @@ def envmap_to_world(light: EnvmapLight, world_up: list[float]) -> np.ndarray:
     return turn @ _rotation_between(_ENVMAP_LOCAL_UP, up)
 
 
+#: Key prefixes of a scene's shapes and emitters: ``o<i>`` for ``spec.objects[i]``,
+#: ``l<j>`` / ``a<j>`` for ``spec.lights[j]`` (``a``: an area light, a shape of its own).
+OBJECT_PREFIX, EMITTER_PREFIX, AREA_PREFIX = "o", "l", "a"
+
+
 @singledispatch
 def _emitter(light, spec: SceneSpec, base_dir, field: str) -> tuple[str, dict]:
     """(key prefix, Mitsuba dict) of one light of ``spec`` (``field`` names it in errors);
@@ -313,14 +318,14 @@ def _emitter(light, spec: SceneSpec, base_dir, field: str) -> tuple[str, dict]:
 def _(light: EnvmapLight, spec: SceneSpec, base_dir, field: str) -> tuple[str, dict]:
     from scenes.environments import environment_path
 
-    return "l", {"type": "envmap", "filename": str(environment_path(light, base_dir, field)),
-                 "scale": light.intensity,
-                 "to_world": _transform(envmap_to_world(light, spec.world_up))}
+    return EMITTER_PREFIX, {
+        "type": "envmap", "filename": str(environment_path(light, base_dir, field)),
+        "scale": light.intensity, "to_world": _transform(envmap_to_world(light, spec.world_up))}
 
 
 @_emitter.register(ConstantLight)
 def _(light: ConstantLight, spec: SceneSpec, base_dir, field: str) -> tuple[str, dict]:
-    return "l", {"type": "constant", "radiance": _spectrum(light.radiance)}
+    return EMITTER_PREFIX, {"type": "constant", "radiance": _spectrum(light.radiance)}
 
 
 @_emitter.register(SunSkyLight)
@@ -328,31 +333,37 @@ def _(light: SunSkyLight, spec: SceneSpec, base_dir, field: str) -> tuple[str, d
     up = np.asarray(spec.world_up, float)
     to_world = _rotation_between(_SKY_LOCAL_UP, up)
     sun = np.asarray(light.sun_direction, float)  # world frame, as Mitsuba takes it
-    return "l", {"type": "sunsky", "to_world": _transform(to_world),
-                 "sun_direction": (sun / np.linalg.norm(sun)).tolist(),
-                 "turbidity": light.turbidity, "albedo": light.albedo,
-                 "sun_scale": light.sun_scale, "sky_scale": light.sky_scale}
+    return EMITTER_PREFIX, {"type": "sunsky", "to_world": _transform(to_world),
+                            "sun_direction": (sun / np.linalg.norm(sun)).tolist(),
+                            "turbidity": light.turbidity, "albedo": light.albedo,
+                            "sun_scale": light.sun_scale, "sky_scale": light.sky_scale}
 
 
 @_emitter.register(PointLight)
 def _(light: PointLight, spec: SceneSpec, base_dir, field: str) -> tuple[str, dict]:
-    return "l", {"type": "point", "position": list(light.position),
-                 "intensity": _spectrum(light.intensity)}
+    return EMITTER_PREFIX, {"type": "point", "position": list(light.position),
+                            "intensity": _spectrum(light.intensity)}
 
 
 @_emitter.register(SpotLight)
 def _(light: SpotLight, spec: SceneSpec, base_dir, field: str) -> tuple[str, dict]:
-    return "l", {"type": "spot", "intensity": _spectrum(light.intensity),
-                 "to_world": _transform(_look_at(light.position, light.target)),
-                 "cutoff_angle": light.cutoff_angle,
-                 "beam_width": min(light.beam_width, light.cutoff_angle)}
+    return EMITTER_PREFIX, {"type": "spot", "intensity": _spectrum(light.intensity),
+                            "to_world": _transform(_look_at(light.position, light.target)),
+                            "cutoff_angle": light.cutoff_angle,
+                            "beam_width": min(light.beam_width, light.cutoff_angle)}
 
 
 @_emitter.register(AreaLight)
 def _(light: AreaLight, spec: SceneSpec, base_dir, field: str) -> tuple[str, dict]:
-    return "a", {"type": "rectangle", "to_world": _transform(light.to_world),
-                 "emitter": {"type": "area", "radiance": _spectrum(light.radiance)},
-                 "bsdf": {"type": "diffuse", "reflectance": _spectrum(0.0)}}
+    return AREA_PREFIX, {"type": "rectangle", "to_world": _transform(light.to_world),
+                         "emitter": {"type": "area", "radiance": _spectrum(light.radiance)},
+                         "bsdf": {"type": "diffuse", "reflectance": _spectrum(0.0)}}
+
+
+def emitter_entry(spec: SceneSpec, j: int, base_dir=None) -> dict:
+    """The Mitsuba dict of ``spec.lights[j]`` (what :func:`light_entries` keys by ``j``;
+    the Cycles adapter evaluates skies and environment maps through it)."""
+    return _emitter(spec.lights[j], spec, base_dir, f"lights[{j}]")[1]
 
 
 def light_entries(spec: SceneSpec, base_dir=None, environments: bool = True
@@ -372,21 +383,21 @@ def light_entries(spec: SceneSpec, base_dir=None, environments: bool = True
 
 @dataclass(frozen=True)
 class SurfaceKeys:
-    """Which Mitsuba shape key stands for which ground-truth surface index."""
+    """Which Mitsuba shape key stands for which ground-truth surface index (objects
+    0..n-1, then the area lights in the order of ``spec.lights``)."""
 
-    n_objects: int
-    area_light_indices: tuple[int, ...]  # light-list index j of each area light, in order
+    indices: dict[str, int]
 
     def index(self, key: str) -> int:
-        """Surface index (objects 0..n-1, then area lights) of a Mitsuba shape key."""
-        if key.startswith("o"):
-            return int(key[1:])
-        return self.n_objects + self.area_light_indices.index(int(key[1:]))
+        """Surface index of a Mitsuba shape key."""
+        return self.indices[key]
 
 
 def surface_keys(spec: SceneSpec) -> SurfaceKeys:
-    return SurfaceKeys(len(spec.objects),
-                       tuple(j for j, light in enumerate(spec.lights) if light.type == "area"))
+    objects = {f"{OBJECT_PREFIX}{i}": i for i in range(len(spec.objects))}
+    areas = [j for j, light in enumerate(spec.lights) if isinstance(light, AreaLight)]
+    return SurfaceKeys({**objects, **{f"{AREA_PREFIX}{j}": len(objects) + k
+                                      for k, j in enumerate(areas)}})
 
 
 def fog_medium(spec: SceneSpec):
@@ -433,11 +444,12 @@ def build_scene(spec: SceneSpec, rig: StereoRig, assets: SampleAssets,
     bsdfs = SceneBsdfs(assets) if bsdfs is None else bsdfs
     for i, obj in enumerate(spec.objects):
         if include(obj):
-            scene[f"o{i}"] = shape_value(obj, f"objects[{i}]", bsdfs, geometry_only)
+            scene[f"{OBJECT_PREFIX}{i}"] = shape_value(obj, f"objects[{i}]", bsdfs,
+                                                      geometry_only)
     if lights:
         entries = light_entries(spec, assets.base_dir, environments=not geometry_only)
         scene.update({k: v for k, v in entries.items()
-                      if not geometry_only or k.startswith("a")})
+                      if not geometry_only or k.startswith(AREA_PREFIX)})
     try:
         # optimize=False: Mitsuba would otherwise merge meshes that share a material into
         # one shape, and the ground truth needs one shape per object (instance ids).
