@@ -1,10 +1,11 @@
 """From the renderer's linear radiance of both views to the two 8-bit camera images.
 
 Per pair, in this order: non-finite radiance to 0 (a path tracer's rare NaN or infinite
-sample: what the denoiser's input gets too, render/imaging/denoise.py) -> fog compositing (``fog.mode: composite``, render/imaging/fog.py, with
-each view's exact transmittance) -> metered exposure (render/imaging/exposure.py, one per pair)
--> sensor model per view (render/imaging/sensor.py: white balance, vignetting, shot and read
-noise, sRGB, JPEG), its noise from ``default_rng([render.seed, view, 0x5E])``. Ground
+sample: what the denoiser's input gets too, render/imaging/denoise.py) -> fog compositing
+(``fog.mode: composite``, render/imaging/fog.py, with each view's exact transmittance) ->
+metered exposure (render/imaging/exposure.py, one per pair) -> sensor model per view
+(render/imaging/sensor.py: white balance, vignetting, shot and read noise, sRGB,
+sharpening, JPEG), its noise from ``default_rng([render.seed, view, 0x5E])``. Ground
 truth is only read (transmittance, sky mask), never changed.
 
 The clean pass, when asked for, is the same fogged radiance and the same exposure through
