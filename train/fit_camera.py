@@ -285,8 +285,19 @@ def _sensor(full_well: float, read_noise: float, jpeg: bool, gain: float = 1.0,
                       sharpen=sharpen, jpeg_quality=85 if jpeg else None)
 
 
-def _median(values: list[float]) -> float:
+def median_of(values) -> float:
+    """Median of the ``values`` that are not None (0.0 when none are)."""
+    values = [v for v in values if v is not None]
     return float(np.median(values)) if values else 0.0
+
+
+def image_columns(images: list[np.ndarray]) -> dict[str, float]:
+    """Median ``noise_sigma``, ``saturated`` (share) and ``gradient_median`` of
+    ``(H, W, 3)`` level images (the scored columns one view shows)."""
+    levels = [np.asarray(x, np.float64) for x in images]
+    return {"noise_sigma": median_of(noise_sigma(x) for x in levels),
+            "saturated": median_of(saturated_share(x) for x in levels),
+            "gradient_median": median_of(gradient_statistics(x)[0] for x in levels)}
 
 
 def search_noise(proxies: list[np.ndarray], shape: tuple[float, float], target: float,
@@ -298,7 +309,7 @@ def search_noise(proxies: list[np.ndarray], shape: tuple[float, float], target: 
         sims = [noise_sigma(apply_sensor(p, _sensor(full_well / k**2, read * k, jpeg),
                                          np.eye(3), np.random.default_rng([i, 0])))
                 for i, p in enumerate(proxies)]
-        sim = _median(sims)
+        sim = median_of(sims)
         score = abs(np.log(max(sim, 1e-6) / target))
         if score < best[0]:
             best = (score, float(k), sim)
@@ -320,7 +331,7 @@ def proxy_residual(proxies: list[np.ndarray], where: list[np.ndarray],
                              np.eye(3), np.random.default_rng([i, 1]))
         sims.append(photometric_residual(left.astype(np.float64), right.astype(np.float64),
                                          np.zeros(p.shape[:2]), region))
-    return _median([v for v in sims if v is not None])
+    return median_of(sims)
 
 
 def search_rectification(proxies: list[np.ndarray], where: list[np.ndarray],
@@ -388,8 +399,8 @@ def fit_camera(folder: Path, fmt: str, limit: int | None = None, log=None,
     matched = [m for s in samples if (m := matches(s)) is not None]
     ratios = [np.median(m["l1"] / m["l0"], axis=0) for m in matched]
     lr_gain = float(np.median([np.median(r) for r in ratios])) if ratios else 1.0
-    gain = float(np.clip(2 * _median([abs(np.median(r) - 1) for r in ratios]), 0.0, 0.5))
-    colour = float(np.clip(2 * _median([np.abs(r / np.median(r) - 1).max() for r in ratios]),
+    gain = float(np.clip(2 * median_of([abs(np.median(r) - 1) for r in ratios]), 0.0, 0.5))
+    colour = float(np.clip(2 * median_of([np.abs(r / np.median(r) - 1).max() for r in ratios]),
                            0.0, 0.5))
     block = float(np.median([blockiness(img) for img in lefts]))
     jpeg = block > JPEG_BLOCKINESS
@@ -461,11 +472,7 @@ def fit_camera(folder: Path, fmt: str, limit: int | None = None, log=None,
         f"{real['lr_residual'] or 0:.2f})")
     developed = [apply_sensor(p, _sensor(*noise, jpeg, sharpen=sharpen), np.eye(3),
                               np.random.default_rng([i, 0])) for i, p in enumerate(proxies)]
-    simulated = {"noise_sigma": _median([noise_sigma(x) for x in developed]),
-                 "saturated": _median([saturated_share(x) for x in developed]),
-                 "gradient_median": _median([gradient_statistics(x.astype(float))[0]
-                                             for x in developed]),
-                 "lr_residual": sim_lr}
+    simulated = {**image_columns(developed), "lr_residual": sim_lr}
 
     return CameraFile.model_validate({
         "rig": rig, "disparity": [d_low, d_high],

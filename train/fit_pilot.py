@@ -51,7 +51,7 @@ from scenes.families.camera import CameraFile
 from scenes.spec import SensorPair
 from scenes.strict import read_structured
 from train.datasets.ours import DECODED_FILES, decode_ours
-from train.fit_camera import residual_region
+from train.fit_camera import image_columns, median_of, residual_region
 from train.stats import gradient_statistics, noise_sigma, photometric_residual, saturated_share
 
 #: The strongest sharpening the fit gives (the scene format allows up to MAX_SHARPEN).
@@ -114,9 +114,7 @@ def render_pilots(config: Path, camera: CameraFile, count: int, spp: int | None,
     """``count`` pilot samples of the family config ``config`` through ``camera`` (its
     miscalibration dropped), rendered as ``generate`` does (``spp`` overrides the
     config's) into a temporary folder that is removed afterwards."""
-    camera = camera.model_copy(update={"miscalibration": None})
-    cfg = load_family_config(config, camera)
-    cfg = cfg.model_copy(update={"miscalibration": None})
+    cfg = load_family_config(config, camera).model_copy(update={"miscalibration": None})
     pilots = []
     with tempfile.TemporaryDirectory(prefix="mocha-pilot-") as tmp:
         for i in range(count):
@@ -151,51 +149,42 @@ def _cameras(p: Pilot, at: Setting) -> SensorPair:
     return SensorPair(left=one(0), right=one(1))
 
 
-def develop_pilot(i: int, p: Pilot, at: Setting, right: bool = False
-                  ) -> tuple[np.ndarray, np.ndarray | None]:
-    """Pilot ``i``'s (H, W, 3) uint8 left image at setting ``at`` and, with ``right``, its
-    right image (the radiance moved down by ``at.rectification / 2`` px)."""
+def develop_left(i: int, p: Pilot, at: Setting) -> np.ndarray:
+    """Pilot ``i``'s (H, W, 3) left image (levels, float) at setting ``at`` (its
+    rectification error aside, which moves the right view only)."""
     cams = _cameras(p, at)
-    exposure = pair_exposure(p.linear[0], cams)
-    left = apply_sensor(p.linear[0], cams.view(0), p.k[0], np.random.default_rng([i, 0]),
-                        exposure[0])
-    if not right:
-        return left, None
+    return apply_sensor(p.linear[0], cams.view(0), p.k[0], np.random.default_rng([i, 0]),
+                        pair_exposure(p.linear[0], cams)[0]).astype(np.float64)
+
+
+def develop_right(i: int, p: Pilot, at: Setting) -> np.ndarray:
+    """Pilot ``i``'s (H, W, 3) right image (levels, float) at ``at``: the radiance moved
+    down by ``at.rectification / 2`` px."""
+    cams = _cameras(p, at)
     moved = ndimage.shift(p.linear[1], (at.rectification / 2, 0, 0), order=1, mode="nearest")
-    return left, apply_sensor(moved, cams.view(1), p.k[1], np.random.default_rng([i, 1]),
-                              exposure[1])
+    return apply_sensor(moved, cams.view(1), p.k[1], np.random.default_rng([i, 1]),
+                        pair_exposure(p.linear[0], cams)[1]).astype(np.float64)
 
 
 def _lefts(pilots: list[Pilot], at: Setting) -> list[np.ndarray]:
-    return [develop_pilot(i, p, at)[0].astype(np.float64) for i, p in enumerate(pilots)]
+    return [develop_left(i, p, at) for i, p in enumerate(pilots)]
 
 
-def _median(values) -> float:
-    values = [v for v in values if v is not None]
-    return float(np.median(values)) if values else 0.0
-
-
-def lr_residual(pilots: list[Pilot], at: Setting) -> float:
-    """Median L/R residual (levels) of the pilots with ground truth, at ``at``."""
-    values = []
-    for i, p in enumerate(pilots):
-        if p.region is None:
-            continue
-        left, right = develop_pilot(i, p, at, right=True)
-        values.append(photometric_residual(left.astype(np.float64), right.astype(np.float64),
-                                           p.disparity, p.region))
-    return _median(values)
+def lr_residual(pilots: list[Pilot], at: Setting, lefts: list[np.ndarray]) -> float:
+    """Median L/R residual (levels) of the pilots with ground truth at ``at``, against
+    their left images ``lefts`` at ``at`` (:func:`develop_left`)."""
+    return median_of(photometric_residual(left, develop_right(i, p, at), p.disparity, p.region)
+                     for i, (p, left) in enumerate(zip(pilots, lefts, strict=True))
+                     if p.region is not None)
 
 
 def pilot_columns(pilots: list[Pilot], at: Setting) -> dict[str, float]:
     """Median ``noise_sigma``, ``saturated`` (share), ``gradient_median`` and (where the
     pilots have ground truth) ``lr_residual`` of the pilots at ``at``."""
     lefts = _lefts(pilots, at)
-    out = {"noise_sigma": _median(noise_sigma(x) for x in lefts),
-           "saturated": _median(saturated_share(x) for x in lefts),
-           "gradient_median": _median(_gradient(x) for x in lefts)}
+    out = image_columns(lefts)
     if any(p.region is not None for p in pilots):
-        out["lr_residual"] = lr_residual(pilots, at)
+        out["lr_residual"] = lr_residual(pilots, at, lefts)
     return out
 
 
@@ -207,7 +196,7 @@ def _match(column, target: float, bounds: tuple[float, float]) -> float:
 
 
 def _left_median(pilots: list[Pilot], at: Setting, statistic) -> float:
-    return _median(statistic(img) for img in _lefts(pilots, at))
+    return median_of(statistic(img) for img in _lefts(pilots, at))
 
 
 def _gradient(image: np.ndarray) -> float:
@@ -233,7 +222,8 @@ def fit_on_pilots(pilots: list[Pilot], real: dict[str, float], clipping: bool) -
                                               saturated_share),
                 real["saturated"], CLIP_BOUNDS))
     if real.get("lr_residual") and any(p.region is not None for p in pilots):
+        lefts = _lefts(pilots, at)  # the rectification error moves the right view only
         at = replace(at, rectification=_match(
-            lambda x, at=at: lr_residual(pilots, replace(at, rectification=x)),
+            lambda x, at=at: lr_residual(pilots, replace(at, rectification=x), lefts),
             real["lr_residual"], RECTIFICATION_BOUNDS_PX))
     return PilotFit(at, pilot_columns(pilots, at))
