@@ -14,7 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import time
-from collections.abc import Iterator
+from collections.abc import Generator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -206,7 +206,7 @@ def _sampler(data: Mixture, cfg: TrainConfig, ctx: distributed.Context) -> Distr
 
 
 def batches_from(data: Mixture | ShardStream, cfg: TrainConfig, ctx: distributed.Context,
-                 per_epoch: int, step: int) -> Iterator[dict]:
+                 per_epoch: int, step: int) -> Generator[dict, None, None]:
     """This rank's batches from ``step`` on, epoch after epoch (without end): epoch
     ``step // per_epoch``, skipping the batches of that epoch already trained."""
     sampler = None if isinstance(data, ShardStream) else _sampler(data, cfg, ctx)
@@ -264,6 +264,82 @@ class RunLog:
                 self.writer.add_scalar(f"train/{key}", row[key], step)
 
 
+@dataclass
+class Run:
+    """One rank's run in ``run_dir``: the model (``net``: it wrapped in DDP when there are
+    several ranks), its :class:`Optimisation` and the checkpoint ``checkpoints/last.pt``
+    it resumes from and saves to (rank 0 writes every ``ckpt_every`` steps and at the end).
+    """
+
+    cfg: TrainConfig
+    run_dir: Path
+    ctx: distributed.Context
+    model: MoChaV2
+    net: torch.nn.Module
+    optim: Optimisation
+
+    @classmethod
+    def open(cls, cfg: TrainConfig, run_dir: Path, ctx: distributed.Context) -> Run:
+        """Rank 0 writes ``config.yaml``; the model of :func:`initial_model` on this rank's
+        device and its optimisation."""
+        if ctx.main:
+            run_dir.mkdir(parents=True, exist_ok=True)
+            (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg.model_dump(mode="json")))
+        model = initial_model(cfg).to(ctx.device)
+        net = DistributedDataParallel(model) if ctx.world > 1 else model
+        return cls(cfg, run_dir, ctx, model, net, Optimisation.of(model, cfg, ctx.device))
+
+    @property
+    def last(self) -> Path:
+        return self.run_dir / "checkpoints" / "last.pt"
+
+    def restore(self, resume: bool) -> int:
+        """The step the run starts at: that of ``last.pt`` when ``resume`` and it exists
+        (every state restored), else 0 with the ``init`` weights if any."""
+        last = self.last
+        if self.cfg.init is not None and not (resume and last.exists()):
+            init_weights(self.model, Path(self.cfg.init), self.ctx.device)
+        if self.ctx.main:
+            drop_stale_temporaries(last.parent)  # a checkpoint a killed run was writing
+        if resume and last.exists():
+            return self.optim.resume(last, self.model, self.ctx.device)
+        return 0
+
+    def step(self, batch: dict) -> tuple[float, float, float]:
+        """One optimisation step on a loader's batch (moved to this rank's device): the
+        loss, the EPE (:meth:`Optimisation.step`) and the rate in samples/s of all ranks
+        (the loading left out)."""
+        t0 = time.perf_counter()
+        loss, epe = self.optim.step(self.net, _to(batch, self.ctx.device),
+                                    self.cfg.optim.grad_clip)
+        rate = self.cfg.optim.batch_size * self.ctx.world / (time.perf_counter() - t0)
+        return loss, epe, rate
+
+    def steps(self, batches: Generator[dict, None, None], step: int, end: int) -> int:
+        """Steps ``step + 1`` to ``end`` on ``batches`` (closed after), each logged
+        (:class:`RunLog`), rank 0 checkpointing; returns the step reached (``max(step,
+        end)``)."""
+        self.net.train()
+        with RunLog(self.run_dir, self.cfg, self.ctx.main, step) as log:
+            while step < end:
+                loss, epe, rate = self.step(next(batches))
+                step += 1
+                log.step(step, step == end, loss, epe, self.optim.sched.get_last_lr()[0], rate)
+                if self.ctx.main and (step % self.cfg.ckpt_every == 0 or step == end):
+                    self.optim.save(self.last, step, self.model, self.cfg)
+            batches.close()  # ends the epoch's loader (and its worker processes)
+        return step
+
+    def finish(self, step: int) -> dict:
+        """Write ``ranks/rank<r>.json`` (the step and :func:`parameter_digest`); returns
+        them."""
+        result = {"step": step, "parameters_sha256": parameter_digest(self.model)}
+        (self.run_dir / "ranks").mkdir(parents=True, exist_ok=True)
+        (self.run_dir / "ranks" / f"rank{self.ctx.rank}.json").write_text(
+            json.dumps(result) + "\n")
+        return result
+
+
 def train(cfg: TrainConfig, run_dir: Path, resume: bool = True,
           stop_at: int | None = None) -> dict:
     """Train (or resume) into ``run_dir``; returns the final step and parameter digest.
@@ -272,42 +348,12 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = True,
     preemption would; running again resumes from it.
     """
     ctx = distributed.setup()
-    run_dir = Path(run_dir)
-    if ctx.main:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg.model_dump(mode="json")))
-    model = initial_model(cfg).to(ctx.device)
-    net = DistributedDataParallel(model) if ctx.world > 1 else model
-    optim = Optimisation.of(model, cfg, ctx.device)
-
-    step = 0
-    last = run_dir / "checkpoints" / "last.pt"
-    if cfg.init is not None and not (resume and last.exists()):
-        init_weights(model, Path(cfg.init), ctx.device)
-    if ctx.main:
-        drop_stale_temporaries(last.parent)  # a checkpoint a killed run was writing
-    if resume and last.exists():
-        step = optim.resume(last, model, ctx.device)
-
+    run = Run.open(cfg, Path(run_dir), ctx)
+    step = run.restore(resume)
     data = training_set(cfg)
     per_epoch = batches_per_epoch(data, cfg, ctx)
     end = min(cfg.optim.steps, stop_at or cfg.optim.steps)
-    net.train()
-    with RunLog(run_dir, cfg, ctx.main, step) as log:
-        batches = batches_from(data, cfg, ctx, per_epoch, step)
-        while step < end:
-            batch = next(batches)
-            t0 = time.perf_counter()  # the step's rate leaves the loading out
-            loss, epe = optim.step(net, _to(batch, ctx.device), cfg.optim.grad_clip)
-            step += 1
-            rate = cfg.optim.batch_size * ctx.world / (time.perf_counter() - t0)
-            log.step(step, step == end, loss, epe, optim.sched.get_last_lr()[0], rate)
-            if ctx.main and (step % cfg.ckpt_every == 0 or step == end):
-                optim.save(last, step, model, cfg)
-        batches.close()  # ends the epoch's loader (and its worker processes)
-    digest = parameter_digest(model)
-    (run_dir / "ranks").mkdir(parents=True, exist_ok=True)
-    (run_dir / "ranks" / f"rank{ctx.rank}.json").write_text(
-        json.dumps({"step": step, "parameters_sha256": digest}) + "\n")
+    step = run.steps(batches_from(data, cfg, ctx, per_epoch, step), step, end)
+    result = run.finish(step)
     distributed.teardown()
-    return {"step": step, "parameters_sha256": digest}
+    return result
