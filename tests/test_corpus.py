@@ -21,7 +21,7 @@ from PIL import Image
 from render.corpus import engines
 from render.corpus.dataset import Dataset
 from render.corpus.engines import KILL_ENV, SceneJob, run_corpus
-from train.cli import _report
+from train.cli.render_commands import _report
 
 SMALL = """family: flying
 rig: {width: 48, height: 36, fx: [40, 44], baseline: [0.1, 0.15]}
