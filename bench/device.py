@@ -477,7 +477,7 @@ class Bench:
 def model_summary(plan: Plan) -> dict:
     from mocha import MoChaConfig
 
-    cfg = MoChaConfig.from_dict(plan.model)
+    cfg = MoChaConfig.model_validate(plan.model)
     return {"backbone": cfg.backbone, "backbone_weights": cfg.backbone_weights or "random init",
             "train_iters": cfg.train_iters, "valid_iters": cfg.valid_iters,
             "max_disp": cfg.max_disp, "fields": plan.model}

@@ -1,6 +1,6 @@
 """MoCha-V2 stereo network (paper: "Motif Channel Opened in a White-Box").
 
-Depends on torch, timm and numpy only. ``MoChaV2(MoChaConfig(...))`` is the model;
+Depends on torch, timm, numpy and pydantic only. ``MoChaV2(MoChaConfig(...))`` is the model;
 see :mod:`mocha.model` for the forward contract and ``docs/model.md`` for the choices
 made where the paper is ambiguous.
 """

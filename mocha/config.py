@@ -8,8 +8,17 @@ between two readings of an ambiguous passage of the paper are documented in
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
-from typing import Any, Literal
+from typing import Annotated, Literal
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictFloat,
+    StrictInt,
+    ValidationInfo,
+    field_validator,
+)
 
 MotifMode = Literal["mcg", "none"]
 RempMode = Literal["off", "shift", "camera"]
@@ -19,10 +28,21 @@ MotifNorm = Literal["paper", "nodes"]
 LfePool = Literal["global", "local"]
 BackboneStop = Literal["first32", "last32"]
 
+#: A channel count: a positive integer (a bool or a string is not taken for one).
+Dim = Annotated[StrictInt, Field(ge=1)]
+#: Channels at four (1/4 .. 1/32, or full .. 1/8 volume size) or three levels.
+Dims4 = Annotated[tuple[Dim, ...], Field(min_length=4, max_length=4)]
+Dims3 = Annotated[tuple[Dim, ...], Field(min_length=3, max_length=3)]
 
-@dataclass
-class MoChaConfig:
-    """Hyper-parameters and ablation switches of :class:`mocha.MoChaV2`.
+
+class MoChaConfig(BaseModel):
+    """Hyper-parameters and ablation switches of :class:`mocha.MoChaV2` (immutable).
+
+    Validated on construction, from keyword arguments or from plain data
+    (``model_validate``; ``model_dump`` gives every field back): an unknown field, a
+    choice outside its ``Literal``, a number out of its bound, a bool or a string for a
+    number (ints are taken for floats), a NaN or infinity, or a list of the wrong length
+    raises pydantic's ``ValidationError`` (a ``ValueError``) naming the field.
 
     Feature network
         backbone: timm model name, optionally with timm's weight tag (default
@@ -101,85 +121,53 @@ class MoChaConfig:
             in [0, 255]) or 1.0 (images in [0, 1]). Images are mapped to [-1, 1].
     """
 
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
     backbone: str = "tf_efficientnetv2_l"
     backbone_weights: str | None = None
     backbone_stop: BackboneStop = "first32"
-    feature_dims: tuple[int, int, int, int] = (96, 128, 192, 256)
-    context_dims: tuple[int, int, int] = (128, 128, 128)
-    hidden_dims: tuple[int, int, int] = (128, 128, 128)
+    feature_dims: Dims4 = (96, 128, 192, 256)
+    context_dims: Dims3 = (128, 128, 128)
+    hidden_dims: Dims3 = (128, 128, 128)
 
-    max_disp: int = 192
-    groups: int = 8
-    volume_dims: tuple[int, int, int, int] = (8, 16, 32, 48)
-    corr_levels: int = 2
-    corr_radius: int = 4
+    max_disp: StrictInt = Field(192, ge=32, multiple_of=32)
+    #: (validated also when left at its default: the check against feature_dims[0])
+    groups: StrictInt = Field(8, ge=1, validate_default=True)
+    volume_dims: Dims4 = (8, 16, 32, 48)
+    corr_levels: StrictInt = Field(2, ge=1)
+    corr_radius: StrictInt = Field(4, ge=0)
 
     motif: MotifMode = "mcg"
     motif_norm: MotifNorm = "paper"
-    tie_rtol: float = 1e-6
+    tie_rtol: StrictFloat = Field(1e-6, ge=0)
     cc_conv: CcConv = "feature"
     combine: Combine = "sum"
 
-    train_iters: int = 22
-    valid_iters: int = 32
-    motion_dim: int = 128
-    mask_dim: int = 256
+    train_iters: StrictInt = Field(22, ge=1)
+    valid_iters: StrictInt = Field(32, ge=1)
+    motion_dim: StrictInt = Field(128, ge=2)
+    mask_dim: StrictInt = Field(256, ge=1)
 
     remp: RempMode = "camera"
-    remp_dim: int = 32
+    remp_dim: StrictInt = Field(32, ge=1)
     lfe_pool: LfePool = "global"
-    lfe_kernel: int = 7
+    lfe_kernel: StrictInt = Field(7, ge=1)
 
-    image_max: float = 255.0
+    image_max: StrictFloat = Field(255.0, gt=0)
 
-    def __post_init__(self) -> None:
-        self.feature_dims = tuple(self.feature_dims)
-        self.context_dims = tuple(self.context_dims)
-        self.hidden_dims = tuple(self.hidden_dims)
-        self.volume_dims = tuple(self.volume_dims)
-        choices = {
-            "motif": MotifMode, "remp": RempMode, "cc_conv": CcConv,
-            "combine": Combine, "motif_norm": MotifNorm, "lfe_pool": LfePool,
-            "backbone_stop": BackboneStop,
-        }
-        for name, kind in choices.items():
-            allowed = kind.__args__
-            if getattr(self, name) not in allowed:
-                raise ValueError(f"MoChaConfig.{name}: {getattr(self, name)!r} is not one of "
-                                 f"{', '.join(allowed)}")
-        lengths = {"feature_dims": 4, "context_dims": 3, "hidden_dims": 3, "volume_dims": 4}
-        for name, n in lengths.items():
-            if len(getattr(self, name)) != n:
-                raise ValueError(f"MoChaConfig.{name}: needs {n} entries, got "
-                                 f"{getattr(self, name)!r}")
-        nc = self.feature_dims[0]
-        if self.groups < 1 or nc % self.groups or nc // self.groups < 2:
-            raise ValueError(f"MoChaConfig.feature_dims[0] = {nc} must be a multiple of "
-                             f"groups = {self.groups} with at least 2 channels per group")
-        if self.max_disp < 32 or self.max_disp % 32:
-            raise ValueError(f"MoChaConfig.max_disp: {self.max_disp} is not a positive "
-                             "multiple of 32")
-        if self.image_max <= 0:
-            raise ValueError(f"MoChaConfig.image_max: {self.image_max} must be > 0")
-        if self.lfe_kernel < 1 or self.lfe_kernel % 2 == 0:
-            raise ValueError(f"MoChaConfig.lfe_kernel: {self.lfe_kernel} must be odd")
-        if self.tie_rtol < 0:
-            raise ValueError(f"MoChaConfig.tie_rtol: {self.tie_rtol} must be >= 0")
-        for name, low in (("train_iters", 1), ("valid_iters", 1), ("corr_levels", 1),
-                          ("corr_radius", 0), ("motion_dim", 2), ("mask_dim", 1),
-                          ("remp_dim", 1)):
-            if getattr(self, name) < low:
-                raise ValueError(f"MoChaConfig.{name}: {getattr(self, name)} must be >= {low}")
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-data view (JSON-serialisable) of the configuration."""
-        return asdict(self)
-
+    @field_validator("groups")
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> MoChaConfig:
-        """Build from a mapping; an unknown key raises ``ValueError`` naming it."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"MoChaConfig: unknown field(s) {', '.join(unknown)}")
-        return cls(**data)
+    def _groups_divide_nc(cls, groups: int, info: ValidationInfo) -> int:
+        """``feature_dims[0]`` (``Nc``) splits into ``groups`` graphs of >= 2 nodes."""
+        dims = info.data.get("feature_dims")  # absent when feature_dims itself failed
+        if dims and (dims[0] % groups or dims[0] // groups < 2):
+            raise ValueError(f"feature_dims[0] = {dims[0]} must be a multiple of groups = "
+                             f"{groups} with at least 2 channels per group")
+        return groups
+
+    @field_validator("lfe_kernel")
+    @classmethod
+    def _odd(cls, kernel: int) -> int:
+        if kernel % 2 == 0:
+            raise ValueError("must be odd")
+        return kernel

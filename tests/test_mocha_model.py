@@ -1,7 +1,6 @@
 """The full MoCha-V2 network with a tiny timm backbone, on CPU, at small sizes."""
 
 import contextlib
-import dataclasses
 import json
 import math
 
@@ -24,7 +23,7 @@ TINY = MoChaConfig(
 
 def tiny(**changes) -> MoChaV2:
     torch.manual_seed(0)
-    return MoChaV2(dataclasses.replace(TINY, **changes))
+    return MoChaV2(MoChaConfig(**{**dict(TINY), **changes}))
 
 
 def pair(h=64, w=128, disp=4, seed=0):
@@ -192,7 +191,7 @@ def test_a_checkpoint_trained_from_a_weights_file_evaluates_without_that_file(tm
     opt = torch.optim.SGD(model.parameters(), lr=0.1)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda _: 1.0)
     checkpoint.save(tmp_path / "last.pt", 0, model, opt, sched, torch.amp.GradScaler("cpu"),
-                    {"model": model.config.to_dict()})
+                    {"model": model.config.model_dump()})
     weights.unlink()
     loaded = load_model(tmp_path / "last.pt")
     left, right = pair()
@@ -368,15 +367,22 @@ def test_bad_inputs_raise_clear_errors():
         MoChaConfig(feature_dims=(20, 16, 16, 16))
     with pytest.raises(ValueError, match="max_disp"):
         MoChaConfig(max_disp=100)
-    with pytest.raises(ValueError, match="mask_dim: 0 must be >= 1"):
+    with pytest.raises(ValueError, match=r"mask_dim\n.*greater than or equal to 1"):
         MoChaConfig(mask_dim=0)
-    with pytest.raises(ValueError, match=r"unknown field.*depth"):
-        MoChaConfig.from_dict({"depth": 3})
+    with pytest.raises(ValueError, match=r"lfe_kernel\n.*must be odd"):
+        MoChaConfig(lfe_kernel=4)
+    with pytest.raises(ValueError, match=r"depth\n.*Extra inputs are not permitted"):
+        MoChaConfig.model_validate({"depth": 3})
+    for bad in ({"max_disp": True}, {"groups": "8"}, {"image_max": True},
+                {"feature_dims": (32, 16, 16)}, {"tie_rtol": float("nan")}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            MoChaConfig(**bad)
+    assert MoChaConfig(image_max=1).image_max == 1.0  # an int for a float is fine
 
 
 def test_config_round_trips_through_plain_data():
-    data = json.loads(json.dumps(TINY.to_dict()))  # tuples become lists
-    assert MoChaConfig.from_dict(data) == TINY
+    data = json.loads(json.dumps(TINY.model_dump()))  # tuples become lists
+    assert MoChaConfig.model_validate(data) == TINY
 
 
 @pytest.mark.parametrize("levels", [5, 12])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -11,8 +12,12 @@ from pathlib import Path
 import pytest
 import yaml
 
+from mocha import MoChaConfig
 from scenes.errors import SpecError
+from scenes.strict import load_yaml
 from train.config import load_train_config
+
+SMALL = Path(__file__).resolve().parents[1] / "configs/train/small.yaml"
 
 CORPUS = """family: flying
 rig: {width: 64, height: 48, fx: [52, 56], baseline: [0.1, 0.15]}
@@ -91,8 +96,9 @@ def test_bad_training_config_names_file_and_key(corpus, tmp_path):
     cfg = write_config(tmp_path, corpus, steps=2)
     with pytest.raises(SpecError, match=r"train.yaml: optim.stepz: unknown key"):
         load_train_config(cfg, ["optim.stepz=3"])
-    with pytest.raises(SpecError, match="unknown MoChaConfig field 'depth'"):
+    with pytest.raises(SpecError, match=r"train.yaml: model.depth: unknown key"):
         load_train_config(cfg, ["model.depth=3"])
+
     res = run(str(cfg), "--out", str(tmp_path / "r"), "--set", "optim.lr=-1")
     assert res.returncode == 2 and "optim.lr" in res.stderr and "Traceback" not in res.stderr
 
@@ -111,9 +117,32 @@ def test_exponent_floats_read_as_numbers_in_files_and_set(corpus, tmp_path):
 
 
 def test_shipped_training_config_is_valid():
-    cfg = load_train_config(Path(__file__).resolve().parents[1] / "configs/train/small.yaml")
-    assert cfg.mocha().backbone == "mobilenetv2_100"
+    cfg = load_train_config(SMALL)
+    assert cfg.model.backbone == "mobilenetv2_100"
     assert Path(cfg.data.train[0].path).is_absolute() and cfg.data.train[0].format == "ours"
+
+
+@pytest.mark.parametrize("assignment, why", [
+    ("model.max_disp=100", r"model.max_disp: Input should be a multiple of 32 \(got 100\)"),
+    ("model.train_iters=true", r"model.train_iters: Input should be a valid integer \(got True\)"),
+    ("model.image_max='1'", r"model.image_max: Input should be a valid number \(got '1'\)"),
+    ("model.groups=5", r"model.groups: feature_dims\[0\] = 96 must be a multiple of groups = 5"),
+    ("model.feature_dims=[96,128]", r"model.feature_dims: Tuple should have at least 4 items"),
+    ("model.motif=wavelet", r"model.motif: Input should be 'mcg' or 'none'"),
+])
+def test_bad_model_field_is_one_line_naming_it(assignment, why):
+    with pytest.raises(SpecError, match=rf"^{re.escape(str(SMALL))}: {why}"):
+        load_train_config(SMALL, [assignment])
+
+
+def test_dump_keeps_the_model_block_as_written(tmp_path):
+    """A run's config.yaml and a checkpoint's config hold the model fields the config
+    sets, not every default; the dump reads back to the same model."""
+    cfg = load_train_config(SMALL, ["model.max_disp=64", "model.image_max=1"])
+    written = cfg.model_dump(mode="json")["model"]
+    assert written == {**load_yaml(SMALL.read_text())["model"], "max_disp": 64,
+                       "image_max": 1.0}
+    assert MoChaConfig.model_validate(written) == cfg.model
 
 
 def test_init_starts_from_a_checkpoints_weights(corpus, tmp_path):
@@ -129,7 +158,7 @@ def test_init_starts_from_a_checkpoints_weights(corpus, tmp_path):
     assert run(str(write_config(tmp_path, corpus, steps=2)), "--out", str(first)).returncode == 0
     ckpt = first / "checkpoints" / "last.pt"
     cfg = load_train_config(write_config(tmp_path, corpus, steps=1, init=str(ckpt)))
-    model = MoChaV2(cfg.mocha())
+    model = MoChaV2(cfg.model)
     init_weights(model, Path(cfg.init), torch.device("cpu"))
     saved = checkpoint.load(ckpt)["model"]
     assert all(torch.equal(v, saved[k]) for k, v in model.state_dict().items())

@@ -1,17 +1,23 @@
 """Typed training configuration (YAML under configs/train/, CLI overrides ``--set a.b=v``).
 
 Every key is validated; mistakes raise :class:`SpecError` naming the file and key.
-``model`` holds :class:`mocha.MoChaConfig` fields (checked by building the config).
+``model`` is a :class:`mocha.MoChaConfig` (its own pydantic model, so a bad model field
+is reported like any other key: ``small.yaml: model.max_disp: ...``).
 """
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    Field,
+    FieldSerializationInfo,
+    ValidationError,
+    field_serializer,
+    model_validator,
+)
 
 from mocha import MoChaConfig
 from scenes.errors import SpecError
@@ -65,9 +71,8 @@ class LossSection(Strict):
 
 
 class TrainConfig(OmitsNone):
-    model: dict[str, Any] = Field(default_factory=lambda: {"backbone": "mobilenetv2_100",
-                                                           "train_iters": 4,
-                                                           "valid_iters": 8})
+    model: MoChaConfig = Field(default_factory=lambda: MoChaConfig(
+        backbone="mobilenetv2_100", train_iters=4, valid_iters=8))
     data: DataSection
     optim: OptimSection = Field(default_factory=OptimSection)
     loss: LossSection = Field(default_factory=LossSection)
@@ -82,21 +87,12 @@ class TrainConfig(OmitsNone):
     init: str | None = None
     OMIT_NONE = ("init",)
 
-    @field_validator("model")
-    @classmethod
-    def _mocha_fields(cls, model: dict[str, Any]) -> dict[str, Any]:
-        names = {f.name for f in dataclasses.fields(MoChaConfig)}
-        for key in model:
-            if key not in names:
-                raise ValueError(f"unknown MoChaConfig field '{key}'")
-        try:
-            MoChaConfig.from_dict(model)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(str(exc).splitlines()[0]) from None
-        return model
-
-    def mocha(self) -> MoChaConfig:
-        return MoChaConfig.from_dict(self.model)
+    @field_serializer("model")
+    def _model_as_written(self, model: MoChaConfig, info: FieldSerializationInfo
+                          ) -> dict[str, Any]:
+        """The ``model`` fields the config sets, not the defaults: the dump (a run's
+        ``config.yaml``, a checkpoint's ``config``) keeps the block the user wrote."""
+        return model.model_dump(mode=info.mode, exclude_unset=True)
 
 
 def override(data: dict, assignment: str, source: str, flag: str = "--set") -> None:

@@ -49,8 +49,8 @@ def load_model(path: Path, device: torch.device | str = "cpu") -> MoChaV2:
     if not path.is_file():
         raise SpecError(f"{path}: checkpoint not found")
     state = checkpoint.load(path, map_location=device)
-    model = MoChaV2(MoChaConfig.from_dict({**state["config"]["model"],
-                                           "backbone_weights": None}))
+    model = MoChaV2(MoChaConfig.model_validate({**state["config"]["model"],
+                                                "backbone_weights": None}))
     model.load_state_dict(state["model"])
     return model.to(device).eval()
 

@@ -120,7 +120,7 @@ def initial_model(cfg: TrainConfig) -> MoChaV2:
     """The network a run of ``cfg`` starts from (before ``init`` weights or a resume):
     built right after ``torch.manual_seed(cfg.seed)``, in training mode, on the CPU."""
     torch.manual_seed(cfg.seed)
-    return MoChaV2(cfg.mocha())
+    return MoChaV2(cfg.model)
 
 
 @dataclass
