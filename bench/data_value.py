@@ -67,7 +67,7 @@ from render.api import generate
 from render.corpus.dataset import Dataset
 from render.paths import check_output_file, replace_text
 from scenes.errors import SpecError
-from scenes.families import FamilyConfig, load_family_config
+from scenes.families import FamilyConfig, load_family_config, validate_family_config
 from scenes.strict import format_validation_error, read_structured
 from train.config import load_train_config, override
 from train.demo import REAL_NAMES
@@ -120,7 +120,7 @@ def resolved_config(path: Path, overrides: list[str], flag: str) -> FamilyConfig
     for assignment in overrides:
         override(data, assignment, str(path), flag)
     try:
-        return FamilyConfig.model_validate(data, context={"base_dir": path.parent.resolve()})
+        return validate_family_config(data, path.parent)
     except ValidationError as exc:
         raise SpecError(format_validation_error(exc, f"{path} (with {flag})")) from None
 

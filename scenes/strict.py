@@ -48,14 +48,19 @@ Unit = Annotated[float, Field(ge=0.0, le=1.0)]
 Seed = Annotated[int, Field(ge=0, le=2**31 - 1)]
 
 #: Values of discriminated-union tags (``rectangle``, ``noise``, ...): parts of a
-#: pydantic error location that are not fields (:func:`register_tags`).
+#: pydantic error location that are not fields (:func:`register_tags`); those of a union
+#: at the top of a file (``flying``, ...) only as a location's first part.
 _TAGS: set[str] = set()
+_LEADING_TAGS: set[str] = set()
 
 
-def register_tags(*tags: str) -> None:
+def register_tags(*tags: str, leading: bool = False) -> None:
     """Declare the tag values of a discriminated union, so that error paths leave them
-    out (``objects[0].shape.x``, not ``objects[0].shape.mesh.x``)."""
-    _TAGS.update(tags)
+    out (``objects[0].shape.x``, not ``objects[0].shape.mesh.x``). ``leading``: the
+    union is a whole file's model (the family configs), its tag only an error
+    location's first part (``flying.flying.size`` -> ``flying.size``: a tag may also
+    name a field)."""
+    (_LEADING_TAGS if leading else _TAGS).update(tags)
 
 
 def type_tags(model: type[BaseModel]) -> tuple[str, ...]:
@@ -317,8 +322,13 @@ def read_structured(path: Path) -> Any:
 def _field_path(error: Any) -> str:
     """``objects[0].material.x`` of one pydantic error (tags and union members left out)."""
     loc = ""
-    for part in (*error["loc"], *([error["ctx"]["field"]]
-                                   if error["type"] == "strict_number" else [])):
+    parts = list(error["loc"][1:] if error["loc"][:1] and error["loc"][0] in _LEADING_TAGS
+                 else error["loc"])
+    if error["type"] == "strict_number":
+        parts.append(error["ctx"]["field"])
+    elif error["type"] in ("union_tag_invalid", "union_tag_not_found"):
+        parts.append(error["ctx"]["discriminator"].strip("'"))  # the tag's own key
+    for part in parts:
         if isinstance(part, int):
             loc += f"[{part}]"
         elif part in _TAGS:
@@ -351,13 +361,16 @@ def format_validation_error(exc: ValidationError, source: str) -> str:
     kind = first["type"]
     if kind == "extra_forbidden":
         why = "unknown key"
-    elif kind == "missing":
+    elif kind in ("missing", "union_tag_not_found"):
         why = "required key missing"
+    elif kind == "union_tag_invalid":
+        why = (f"must be one of {first['ctx']['expected_tags']} "
+               f"(got {_short_repr(first['ctx']['tag'])})")
     elif kind == "strict_number":
         why = f"{first['ctx']['why']} (got {_short_repr(first['ctx']['value'])})"
     else:
         why = first["msg"].removeprefix("Value error, ")
-        if "input" in first and kind not in ("union_tag_invalid",):
+        if "input" in first:
             why += f" (got {_short_repr(first['input'])})"
     others = len(set(paths) - {paths[0]})
     more = f" (and {others} more)" if others else ""

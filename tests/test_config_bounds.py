@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from scenes.families import sample_scene, street
-from scenes.families.config import MAX_EXTENT, FamilyConfig
+from scenes.families import sample_scene, street, validate_family_config
+from scenes.families.config import MAX_EXTENT
 
 #: key -> the values its ends are drawn from in the fuzzer: each bound of the scene
 #: format (or a hair inside an open one), and values far inside it.
@@ -79,7 +79,7 @@ def test_every_config_that_validates_samples_at_the_ends_of_its_ranges(family):
     for trial in range(200):
         data = _fuzzed(family, rng)
         try:
-            cfg = FamilyConfig.model_validate(data)
+            cfg = validate_family_config(data)
         except ValidationError:
             continue
         accepted += 1
@@ -103,7 +103,7 @@ def test_the_largest_focal_length_and_baseline_sample(family, rig, disparity):
     data = _fuzzed(family, np.random.default_rng(1))
     data["rig"] = {"width": 48, "height": 32, **rig}
     data["disparity"] = disparity.get(family, [5.0, 1000.0])
-    cfg = FamilyConfig.model_validate(data)
+    cfg = validate_family_config(data)
     for index in range(3):
         sample_scene(cfg, 0, index)
 
@@ -124,16 +124,17 @@ def test_a_range_past_the_scene_format_is_refused_naming_its_key(key, value, bou
     data = {"family": "flying"}
     _put(data, key, value)
     with pytest.raises(ValidationError) as info:
-        FamilyConfig.model_validate(data)
+        validate_family_config(data)
     assert info.value.error_count() == 1
     err = info.value.errors()[0]
-    assert ".".join(map(str, err["loc"])) == key and bound in err["msg"]
+    # (the location's first part is the family's tag)
+    assert ".".join(map(str, err["loc"][1:])) == key and bound in err["msg"]
 
 
 def test_a_far_depth_past_the_largest_extent_is_refused():
     """fx 1e6 and a 1 km baseline would put the backdrop 2.5e8 m away (the scene format
     refuses transforms above 1e6): refused at validation, naming the keys."""
     with pytest.raises(ValidationError, match=r"rig\.fx high") as info:
-        FamilyConfig.model_validate({"family": "flying",
-                                     "rig": {"fx": [1e6, 1e6], "baseline": [1e3, 1e3]}})
+        validate_family_config({"family": "flying",
+                                "rig": {"fx": [1e6, 1e6], "baseline": [1e3, 1e3]}})
     assert f"{MAX_EXTENT:g} m" in str(info.value)

@@ -10,8 +10,17 @@ import pytest
 from pydantic import ValidationError
 
 from scenes.errors import SpecError
-from scenes.families import FAMILIES, load_family_config, sample_scene, street
-from scenes.families.config import FAR_FRACTION, MIN_DEPTH_SPAN, FamilyConfig
+from scenes.families import (
+    FAMILIES,
+    REGISTERED,
+    load_family_config,
+    sample_scene,
+    street,
+    validate_family_config,
+)
+from scenes.families.config import FAR_FRACTION, FamilyConfigBase
+
+CONFIGS = {f.name: f.config for f in REGISTERED}
 
 KEYS = ("disparity", "rig.doffs", "rig.fx", "rig.baseline")
 # every draw with config-derived bounds happens: cars (traffic, parallel and angled
@@ -50,9 +59,9 @@ def config(family: str, fx, baseline, disparity, doffs, light: bool = False) -> 
             family: (LIGHT if light else EVERYTHING)[family], "spp": 2}
 
 
-def validate(data: dict) -> FamilyConfig | str:
+def validate(data: dict) -> FamilyConfigBase | str:
     try:
-        return FamilyConfig.model_validate(data)
+        return validate_family_config(data)
     except ValidationError as exc:
         assert exc.error_count() == 1
         return str(exc.errors()[0]["msg"])
@@ -83,14 +92,14 @@ def boundary(family: str, delta: float) -> dict:
     ``disparity.high`` set so that FAR_FRACTION * far - near = the need + ``delta``."""
     fb, doffs, d_min = 100.0, 6.0, 2.0
     far = FAR_FRACTION * fb / (d_min + doffs)
-    d_max = fb / (far - MIN_DEPTH_SPAN[family] - delta) - doffs
+    d_max = fb / (far - CONFIGS[family].min_depth_span - delta) - doffs
     return config(family, (fb, fb), (1.0, 1.0), (d_min, d_max), doffs)
 
 
 @pytest.mark.parametrize("family", sorted(FAMILIES))
 def test_a_config_just_inside_the_rule_samples_and_just_outside_is_rejected(family):
     cfg = validate(boundary(family, 1e-6))
-    assert isinstance(cfg, FamilyConfig), cfg
+    assert isinstance(cfg, FamilyConfigBase), cfg
     for index in range(2):
         sample_scene(cfg, seed=1, index=index)
     message = validate(boundary(family, -1e-6))
@@ -108,7 +117,7 @@ def test_street_with_doffs_6_is_one_error_naming_file_and_keys(tmp_path):
     assert len(message.splitlines()) == 1 and message.startswith(str(path))
     assert all(key in message for key in KEYS) and "street needs" in message
     # the same doffs with a far depth that leaves room samples
-    wide = FamilyConfig.model_validate({"family": "street", "rig": {
+    wide = validate_family_config({"family": "street", "rig": {
         "width": 48, "height": 32, "doffs": 6.0}, "disparity": [-5.0, 64.0]})
     sample_scene(wide, seed=0, index=0)
 
@@ -119,7 +128,8 @@ def test_street_with_doffs_6_is_one_error_naming_file_and_keys(tmp_path):
 ])
 def test_ranges_that_samplers_cannot_use_are_rejected_by_key(tmp_path, data, key):
     path = tmp_path / "bad.yaml"
-    path.write_text("family: street\n" + "".join(
+    family = next((f for f in data if f in FAMILIES), "street")  # (a block is its family's)
+    path.write_text(f"family: {family}\n" + "".join(
         f"{section}: {{{', '.join(f'{k}: {v}' for k, v in values.items())}}}\n"
         for section, values in data.items()))
     with pytest.raises(SpecError, match=rf"bad\.yaml: {key}: low "):

@@ -16,9 +16,8 @@ from render.api import render_sample
 from render.io import read_pfm, read_png
 from scenes.environments import builtin_environments
 from scenes.errors import SpecError
-from scenes.families import sample_scene
+from scenes.families import load_family_config, sample_scene, validate_family_config
 from scenes.families.common import environment_light
-from scenes.families.config import FamilyConfig, load_family_config
 from scenes.photos import file_sha256
 from scenes.spec import ConstantLight
 
@@ -28,14 +27,14 @@ ENV = {"probability": 1.0, "maps": ["city", "forest"], "intensity": [0.8, 1.25]}
 def test_without_the_section_nothing_is_drawn():
     rng = np.random.default_rng(5)
     before = rng.bit_generator.state
-    assert environment_light(FamilyConfig(family="street"), rng) is None
+    assert environment_light(validate_family_config({"family": "street"}), rng) is None
     assert rng.bit_generator.state == before  # configs without it sample as before
-    assert "environments" not in FamilyConfig(family="street").model_dump()
+    assert "environments" not in validate_family_config({"family": "street"}).model_dump()
 
 
 @pytest.mark.parametrize("family", ["street", "indoor", "flying"])
 def test_families_draw_environments_within_the_config(family):
-    cfg = FamilyConfig(family=family, environments=ENV)
+    cfg = validate_family_config({"family": family, "environments": ENV})
     drawn = []
     for index in range(6):
         spec, params = sample_scene(cfg, 3, index)
@@ -55,7 +54,7 @@ def test_families_draw_environments_within_the_config(family):
 
 
 def test_probability_zero_keeps_the_family_sky():
-    cfg = FamilyConfig(family="street", environments={**ENV, "probability": 0.0})
+    cfg = validate_family_config({"family": "street", "environments": {**ENV, "probability": 0.0}})
     for index in range(3):
         spec, params = sample_scene(cfg, 3, index)
         assert not any(lt.type == "envmap" for lt in spec.lights)
@@ -87,8 +86,8 @@ def test_a_street_sample_renders_with_its_map_and_the_light_free_truth(tmp_path)
     its glass. The sample folder keeps the map; the truth is that of any other light."""
     from render.pipeline import ground_truth
 
-    cfg = FamilyConfig(family="street", environments=ENV,
-                       weather={"night": 0.0, "fog": 0.0}).at_size(64, 48)
+    cfg = validate_family_config({"family": "street", "environments": ENV,
+                                  "weather": {"night": 0.0, "fog": 0.0}}).at_size(64, 48)
     spec, params = sample_scene(cfg, 7, 0)
     assert params["environment"] in ENV["maps"]
     render_sample(spec.with_spp(2), tmp_path / "s")

@@ -1,4 +1,4 @@
-"""A family config rendered at another size (``FamilyConfig.at_size``, ``generate(size=)``):
+"""A family config rendered at another size (``FamilyConfigBase.at_size``, ``generate(size=)``):
 the same cameras at another resolution, so the same scenes with every pixel quantity
 scaled, and the disparity range a fixed fraction of the width."""
 

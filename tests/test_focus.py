@@ -16,8 +16,7 @@ from render.corpus.dataset import mask_shares
 from render.io import read_png
 from render.masks import Mask
 from scenes.errors import SpecError
-from scenes.families import load_family_config
-from scenes.families.config import FamilyConfig
+from scenes.families import load_family_config, validate_family_config
 from scenes.families.focus import CLAMP, KNOBS, class_factors, focus_config, read_focus_metrics
 from train.metrics import CLASSES
 
@@ -60,7 +59,7 @@ def test_the_rule_by_hand(tmp_path):
     assert focused.disparity == cfg.disparity  # occluded absent
     # only the knobs the family uses are touched or recorded
     assert not any(k.startswith(("street.", "indoor.")) for k in record["knobs"])
-    assert focused.street == cfg.street and focused.indoor == cfg.indoor
+    assert type(focused) is type(cfg)  # (a flying config holds no other family's block)
     assert record["knobs"]["flying.thin_fraction"]["before"] == 0.1
     assert record["metrics"] == "m.json" and len(record["metrics_sha256"]) == 64
 
@@ -95,7 +94,7 @@ def test_disparity_widens_only_where_the_config_still_validates(tmp_path):
     data = load_family_config(CONFIGS / "flying.yaml").model_dump(mode="json")
     data["rig"]["width"], data["rig"]["height"] = 32, 24
     data["disparity"] = {"low": 4.0, "high": 40.0}
-    tiny = FamilyConfig.model_validate(data)
+    tiny = validate_family_config(data)
     kept, record = focus_config(tiny, m)
     assert kept.disparity.high == 40.0 and "kept" in record["knobs"]["disparity.high"]["note"]
 

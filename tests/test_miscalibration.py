@@ -23,8 +23,7 @@ from render.pipeline import ground_truth, render_sample
 from render.rig import StereoRig
 from render.truth.views import view_truth
 from scenes.errors import SpecError
-from scenes.families import load_family_config, sample_scene
-from scenes.families.config import FamilyConfig
+from scenes.families import load_family_config, sample_scene, validate_family_config
 from scenes.spec import SceneSpec
 
 WALL_Z = 3.0
@@ -220,12 +219,12 @@ def test_families_sample_miscalibration_from_their_own_stream():
     otherwise the very scene of the config without the block (same geometry, seeds)."""
     data = load_family_config("configs/families/flying.yaml").model_dump(mode="json")
     data.pop("miscalibration", None)
-    base = FamilyConfig.model_validate(data)
+    base = validate_family_config(data)
     data["miscalibration"] = {"probability": 1.0, "pitch": [0.5, 1.0], "roll": [-0.2, 0.2],
                               "yaw": [0.0, 0.0], "focal_scale": [-0.01, 0.0],
                               "cy_offset": [-2.0, 2.0]}
-    cfg = FamilyConfig.model_validate(data)
-    none = FamilyConfig.model_validate({**data, "miscalibration": {"probability": 0.0}})
+    cfg = validate_family_config(data)
+    none = validate_family_config({**data, "miscalibration": {"probability": 0.0}})
     for index in range(3):
         plain, _ = sample_scene(base, 7, index)
         off, params = sample_scene(cfg, 7, index)

@@ -15,8 +15,9 @@ from render.io import read_exr
 from render.pipeline import render_sample
 from scenes.colour import linear_to_srgb
 from scenes.errors import SpecError
-from scenes.families import FamilyConfig, load_family_config, sample_scene
+from scenes.families import load_family_config, sample_scene, validate_family_config
 from scenes.families.common import EXPOSURE_KEYS
+from scenes.families.config import FamilyConfigBase
 from scenes.spec import SensorSpec
 
 CONFIGS = REPO / "configs" / "families"
@@ -34,10 +35,10 @@ sensor: {model: %s, heavy_noise: 1.0, jpeg: 1.0, vignetting: [0.2, 0.3],
 """
 
 
-def switched(cfg: FamilyConfig, model: str) -> FamilyConfig:
+def switched(cfg: FamilyConfigBase, model: str) -> FamilyConfigBase:
     data = cfg.model_dump(mode="json")
     data["sensor"]["model"] = model
-    return FamilyConfig.model_validate(data)
+    return validate_family_config(data)
 
 
 def test_the_switch_is_validated_and_left_out_of_the_dump_when_on(tmp_path):
@@ -53,7 +54,7 @@ def test_the_switch_is_validated_and_left_out_of_the_dump_when_on(tmp_path):
     off = switched(default, "off")
     assert off.model_dump(mode="json")["sensor"]["model"] == "off"
     # the dump round-trips, and at_size keeps the switch
-    assert FamilyConfig.model_validate(yaml.safe_load(yaml.safe_dump(
+    assert validate_family_config(yaml.safe_load(yaml.safe_dump(
         off.model_dump(mode="json")))) == off
     assert off.at_size(64, 48).sensor.model == "off"
 
@@ -65,7 +66,7 @@ def test_off_samples_an_ideal_sensor_and_the_same_scene(family, night):
     if night:
         data = on.model_dump(mode="json")
         data["weather"]["night"] = 1.0
-        on = FamilyConfig.model_validate(data)
+        on = validate_family_config(data)
     off = switched(on, "off")
     for index in range(2):
         a, pa = sample_scene(on, seed=5, index=index)

@@ -11,8 +11,7 @@ from pydantic import ValidationError
 from scipy import ndimage
 
 from render.imaging.sensor import apply_sensor
-from scenes.families import sample_scene
-from scenes.families.config import FamilyConfig
+from scenes.families import sample_scene, validate_family_config
 from scenes.spec import SHARPEN_SIGMA_PX, SensorSpec
 from train.stats import gradient_statistics
 
@@ -79,27 +78,27 @@ def test_out_of_range_sharpening_is_refused(value):
     with pytest.raises(ValidationError, match="sharpen"):
         SensorSpec(sharpen=value)
     with pytest.raises(ValidationError, match=r"SensorSpec\.sharpen"):
-        FamilyConfig.model_validate({"family": "flying",
+        validate_family_config({"family": "flying",
                                      "sensor": {"sharpen": sorted([0, value])}})
 
 
 def test_families_draw_sharpening_only_where_configured():
-    cfg = FamilyConfig.model_validate({"family": "flying", "rig": {"width": 64, "height": 48},
+    cfg = validate_family_config({"family": "flying", "rig": {"width": 64, "height": 48},
                                        "sensor": {"sharpen": [0.6, 0.9],
                                                   "left_right_asymmetry": 0.0}})
     for i in range(3):
         spec, _ = sample_scene(cfg, 5, i)
         left, right = spec.sensor.view(0), spec.sensor.view(1)
         assert 0.6 <= left.sharpen <= 0.9 and right.sharpen == left.sharpen  # the twin's
-    plain = FamilyConfig.model_validate({"family": "flying", "rig": {"width": 64, "height": 48}})
+    plain = validate_family_config({"family": "flying", "rig": {"width": 64, "height": 48}})
     assert "sharpen" not in plain.model_dump(mode="json")["sensor"]
     assert "sharpen" not in sample_scene(plain, 5, 0)[0].model_dump(mode="json")["sensor"]["left"]
     # Drawn after every other sensor setting: the rest of the scene is the unsharpened one's.
     base = sample_scene(plain, 5, 0)[0].model_dump(mode="json")
-    other = FamilyConfig.model_validate({**plain.model_dump(mode="json"),
+    other = validate_family_config({**plain.model_dump(mode="json"),
                                          "sensor": {"sharpen": [0.6, 0.9]}})
     drawn = sample_scene(other, 5, 0)[0].model_dump(mode="json")
     assert drawn["objects"] == base["objects"] and drawn["lights"] == base["lights"]
-    ideal = FamilyConfig.model_validate({"family": "flying", "rig": {"width": 64, "height": 48},
+    ideal = validate_family_config({"family": "flying", "rig": {"width": 64, "height": 48},
                                          "sensor": {"sharpen": [0.6, 0.9], "model": "off"}})
     assert sample_scene(ideal, 5, 0)[0].sensor.view(0).sharpen is None

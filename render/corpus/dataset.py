@@ -113,18 +113,24 @@ class Dataset:
         return self.root / "samples" / sample_id(index)
 
     def create(self, meta: dict[str, Any]) -> None:
-        """Create the folder and ``dataset.json`` (kept if it already says the same)."""
+        """Create the folder and ``dataset.json`` (kept if it already says the same: the
+        same identity keys, a stored family config read by
+        :func:`scenes.families.stored_config`)."""
+        from scenes.families import stored_config  # (the samplers: only when generating)
+
         (self.root / "samples").mkdir(parents=True, exist_ok=True)
         info = {"generator": GENERATOR, "format_version": FORMAT_VERSION,
                 "versions": package_versions(), "conventions": CONVENTIONS, **meta}
         path = self.root / "dataset.json"
         if path.exists():
             old = json.loads(path.read_text())
-            old.pop("counts", None)
-            if any(old.get(k) != info.get(k) for k in IDENTITY_KEYS):
+            current = {**old, "config": stored_config(old.get("config"))}
+            if any(current.get(k) != info.get(k) for k in IDENTITY_KEYS):
                 raise SpecError(f"{path}: an existing dataset with another config, seed or "
                                 "texture pool (its listing changed); use a new --out folder")
-            info["counts"] = json.loads(path.read_text()).get("counts")
+            # the config as stored (the hash of shard sets made from it): an older
+            # version's records every family's block (stored_config)
+            info["config"], info["counts"] = old.get("config"), old.get("counts")
         write_json_atomic(path, info)
 
     def read_manifest(self) -> list[dict[str, Any]]:

@@ -1,7 +1,7 @@
 """Corpus generation engines: in-process, a local process pool, or Ray tasks.
 
 A job is one sample: a :class:`FamilyJob` (sample ``index`` of a validated
-:class:`~scenes.families.config.FamilyConfig` at a dataset seed) or a :class:`SceneJob` (a
+:data:`~scenes.families.FamilyConfig` at a dataset seed) or a :class:`SceneJob` (a
 scene dict), each with an optional spp override and the manifest keys it adds. Workers
 build the scene (``job.build()``), render it into
 ``samples/NNNNNN`` (atomic folder) and return its manifest entry; only the driver
@@ -46,7 +46,7 @@ from render.paths import drop_stale_temporaries
 from scenes.errors import SpecError
 
 if TYPE_CHECKING:
-    from scenes.families.config import FamilyConfig
+    from scenes.families import FamilyConfig
     from scenes.spec import SceneSpec
 
 #: Attempts per sample before it is recorded as failed.

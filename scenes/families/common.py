@@ -10,7 +10,7 @@ import numpy as np
 from scenes import material_library as lib
 from scenes import weather
 from scenes.builders import MeshPart
-from scenes.families.config import FamilyConfig, MaterialMix, Range, SensorRanges, Weights
+from scenes.families.config import FamilyConfigBase, MaterialMix, Range, SensorRanges, Weights
 from scenes.meshes import shape_from_trimesh
 from scenes.placement import DepthRange, depth_range
 from scenes.spec import MaterialSpec, ObjectSpec, RenderSpec, RigSpec, SceneSpec
@@ -38,7 +38,7 @@ def choose(weights: Weights | dict[str, float], rng: np.random.Generator) -> str
     return names[int(rng.choice(len(names), p=w / w.sum()))]
 
 
-def environment_light(cfg: FamilyConfig, rng: np.random.Generator) -> dict | None:
+def environment_light(cfg: FamilyConfigBase, rng: np.random.Generator) -> dict | None:
     """An ``envmap`` light drawn from ``cfg.environments`` (a built-in map, rotation
     uniform in [0, 360) degrees, log-uniform intensity), or None: without the section
     (nothing is drawn from ``rng`` then, so such configs sample as before) or when the
@@ -51,14 +51,14 @@ def environment_light(cfg: FamilyConfig, rng: np.random.Generator) -> dict | Non
             "intensity": log_uniform(env.intensity, rng)}
 
 
-def sample_rig(cfg: FamilyConfig, rng: np.random.Generator) -> RigSpec:
+def sample_rig(cfg: FamilyConfigBase, rng: np.random.Generator) -> RigSpec:
     f = uniform(cfg.rig.fx, rng)
     w, h = cfg.rig.width, cfg.rig.height
     return RigSpec(width=w, height=h, fx=f, fy=f, cx=w / 2, cy=h / 2,
                    baseline=uniform(cfg.rig.baseline, rng), doffs=cfg.rig.doffs)
 
 
-def target_depths(cfg: FamilyConfig, rig: RigSpec) -> DepthRange:
+def target_depths(cfg: FamilyConfigBase, rig: RigSpec) -> DepthRange:
     """Depths whose disparities are inside the requested ``cfg.disparity`` range."""
     return depth_range(rig, cfg.disparity.low, cfg.disparity.high)
 
@@ -148,7 +148,7 @@ def part_object(name: str, part: MeshPart, to_world: np.ndarray, mat: MaterialSp
                       to_world=np.asarray(to_world).tolist(), material=mat, tags=list(part.tags))
 
 
-def family_scene(cfg: FamilyConfig, rig: RigSpec, objects: list[ObjectSpec], lights: list[dict],
+def family_scene(cfg: FamilyConfigBase, rig: RigSpec, objects: list[ObjectSpec], lights: list[dict],
                  extra: dict) -> SceneSpec:
     """A family sample's scene: the config's render settings, the ``extra`` keys of
     :func:`apply_weather` (``fog``, ``sensor``)."""
@@ -156,7 +156,7 @@ def family_scene(cfg: FamilyConfig, rig: RigSpec, objects: list[ObjectSpec], lig
                      render=RenderSpec(spp=cfg.spp, max_depth=cfg.max_depth), **extra)
 
 
-def apply_weather(cfg: FamilyConfig, rig: RigSpec, rng: np.random.Generator, depths: DepthRange,
+def apply_weather(cfg: FamilyConfigBase, rig: RigSpec, rng: np.random.Generator, depths: DepthRange,
                   objects: list[ObjectSpec], lights: list[dict], lamps: list[np.ndarray],
                   headlights: list[tuple[np.ndarray, np.ndarray]]) -> tuple[dict, dict]:
     """Draw the conditions; extend ``objects`` / replace ``lights`` in place.

@@ -1,4 +1,7 @@
-"""Typed family configurations (YAML files under configs/families/).
+"""What every typed family configuration (YAML files under configs/families/) shares:
+:class:`FamilyConfigBase` and its blocks, the range types the families' own blocks use,
+and :class:`Family`, a family's registration (each family's module defines its block and
+config class; scenes/families/__init__.py holds their union and reads configs).
 
 Every key is validated; an unknown key or an out-of-range value raises
 :class:`SpecError` naming the file and the key, e.g.
@@ -10,9 +13,9 @@ that value's bounds in the scene format (:func:`_like`: ``rig.fx`` in (0, 1e6],
 (0, 10], ...), so every value a range can draw passes it.
 
 A config that validates always samples: the depth interval ``[fx B / (d_max + doffs),
-fx B / (d_min + doffs)]`` of the ``disparity`` range must leave each sampler the room its
-draws need (:data:`MIN_DEPTH_SPAN`, checked at the smallest ``fx * B``), else the error
-names ``disparity``, ``rig.doffs``, ``rig.fx`` and ``rig.baseline``; and the far depth,
+fx B / (d_min + doffs)]`` of the ``disparity`` range must leave each sampler the room
+its draws need (its class's ``min_depth_span``, checked at the smallest ``fx * B``), else
+the error names ``disparity``, ``rig.doffs``, ``rig.fx`` and ``rig.baseline``; and the far depth,
 and the view's width and height there, stay within :data:`MAX_EXTENT` (samplers scale
 backdrops and roads with them, and the scene format bounds transforms at 1e6 m).
 """
@@ -20,8 +23,8 @@ backdrops and roads with them, and the scene format bounds transforms at 1e6 m).
 from __future__ import annotations
 
 from collections.abc import Callable
-from pathlib import Path
-from typing import Annotated, Literal
+from dataclasses import dataclass
+from typing import Annotated, ClassVar, Literal, Self, get_args
 
 import numpy as np
 from pydantic import (
@@ -41,8 +44,15 @@ from scenes.builtin_pools import BUILTIN_PREFIX, pool_folder
 from scenes.environments import BUILTIN_ENVIRONMENTS, builtin_environments, found_text
 from scenes.errors import SpecError
 from scenes.photos import pool_images
-from scenes.spec import MAX_MISCALIBRATION_DEG, EnvmapLight, FogSpec, RigSpec, SensorSpec
-from scenes.strict import OmitsNone, Strict, format_validation_error, read_structured, resolve_path
+from scenes.spec import (
+    MAX_MISCALIBRATION_DEG,
+    EnvmapLight,
+    FogSpec,
+    RigSpec,
+    SceneSpec,
+    SensorSpec,
+)
+from scenes.strict import OmitsNone, Strict, format_validation_error, resolve_path
 from scenes.texture_spec import Grain, ImageTexture
 
 Prob = Annotated[float, Field(ge=0.0, le=1.0)]
@@ -70,7 +80,7 @@ class Range(Strict):
         return self
 
 
-def _positive(r: Range) -> Range:
+def positive(r: Range) -> Range:
     if r.low <= 0:
         raise ValueError(f"low {r.low} must be > 0")
     return r
@@ -121,16 +131,16 @@ def _bounded(model: type, name: str, symmetric: bool = False):
     return Annotated[Range, _like(model, name, symmetric)]
 
 
-PositiveRange = Annotated[Range, AfterValidator(_positive)]
+PositiveRange = Annotated[Range, AfterValidator(positive)]
 Count = Annotated[Range, AfterValidator(_count)]
 
 
-def _range(low: float, high: float):
+def default_range(low: float, high: float):
     """A ``Field`` defaulting to ``Range(low, high)``."""
     return Field(default_factory=lambda: Range(low=low, high=high))
 
 
-def _inside(lo: float, hi: float):
+def inside(lo: float, hi: float):
     """Validator: a range inside ``[lo, hi]``."""
     def check(r: Range) -> Range:
         if r.low < lo or r.high > hi:
@@ -141,17 +151,6 @@ def _inside(lo: float, hi: float):
 #: The samplers put the far surface (backdrop, back wall, end building) at this fraction
 #: of the far depth, so that it stays inside the requested disparity range.
 FAR_FRACTION = 0.995
-#: Least camera-z span (m) between the near depth and ``FAR_FRACTION`` * far depth that
-#: each sampler's draws need: street places cars 3 m inside both ends (trees 2 m / 3 m,
-#: poles 1 m / 2 m, puddles < 1 m); indoor boxes are 10-35 % of the span, so 1 cm keeps
-#: them >= 1 mm (smaller scales are not invertible transforms for ``SceneSpec``); flying
-#: only needs a non-empty interval, its objects are bounded by MIN_OBJECT_SIZE.
-MIN_DEPTH_SPAN = {"flying": 0.0, "street": 6.0, "indoor": 0.01}
-#: Smallest flying object (m): its thin rods are 2 % of that thick.
-MIN_OBJECT_SIZE = 0.002
-#: Half the corner-to-corner length (m) a street car may have: cars stand this far inside
-#: both ends of the depth range (MIN_DEPTH_SPAN) whichever way they are turned.
-CAR_HALF_DIAGONAL = 3.0
 
 
 #: Largest far depth, and view width or height at the far depth (m), a config may ask
@@ -271,25 +270,6 @@ class MaterialMix(Strict):
     transparent: Prob = 0.1
 
 
-class FlyingParams(Strict):
-    """``flying`` draws (FlyingThings3D-like; docs/scenes.md).
-
-    ``objects``: count per scene (default 12-30). ``size``: each object's extent as a
-    fraction of the view width at its own depth, drawn log-uniform (default 0.06-1.0, so
-    projected sizes spread from small to most of the frame; capped at 45 % of the depth
-    span). ``depth``: object depths log-uniform over the depth interval of ``disparity``
-    (``log``) or uniform in disparity (``disparity``). ``outside``: object centres may lie
-    this fraction of the width / height beyond each image edge. ``thin_fraction``: share
-    of thin rods (the other shapes include thin shells and perforated plates).
-    """
-
-    objects: Count = Field(default_factory=lambda: Range(low=12, high=30))
-    size: PositiveRange = Field(default_factory=lambda: Range(low=0.06, high=1.0))
-    depth: Literal["log", "disparity"] = "log"
-    outside: float = Field(default=0.15, ge=0.0, le=1.0)
-    thin_fraction: Prob = 0.1
-
-
 class Weights(Strict):
     """Relative weights of named kinds (each >= 0, not all 0); a kind is drawn with
     probability weight / sum (:func:`scenes.families.common.choose`)."""
@@ -302,124 +282,10 @@ class Weights(Strict):
         return self
 
 
-def _weights(name: str, doc: str, **defaults: float) -> type[Weights]:
+def weights_model(name: str, doc: str, **defaults: float) -> type[Weights]:
     """A :class:`Weights` model with one float field per kind, defaulting to ``defaults``."""
     return create_model(name, __base__=Weights, __doc__=doc,
                         **{k: (float, v) for k, v in defaults.items()})
-
-
-FacadeMaterials = _weights(
-    "FacadeMaterials", "Wall materials of street buildings; ``glass``: curtain walls "
-    "(full-storey glazing).", brick=1.0, concrete=1.0, plaster=1.0, glass=0.3)
-Parking = _weights("Parking", "Parking arrangement along each kerb (drawn per side).",
-                   none=0.3, parallel=0.45, angled=0.25)
-
-
-class StreetParams(Strict):
-    """``street`` draws (docs/scenes.md, Street); lengths in metres.
-
-    Road: ``lanes`` per direction of ``lane_width``, ``sidewalk`` width (widened where the
-    near depth needs), a parking lane per side drawn from ``parking`` with up to
-    ``parked`` cars (angled ones at ``parking_angle_deg`` to the kerb), ``cars`` more in
-    the traffic lanes; every car's size from ``car_length`` / ``car_width`` /
-    ``car_height``. Buildings: ``storeys`` of ``storey_height``, window bays
-    ``bay_width`` apart, wall material from ``facade``; ``balconies``, ``setbacks``
-    (an upper block set back from the street) and ``shopfronts`` (ground-floor shop
-    windows) are shares of buildings. Street furniture: ``poles`` (with ``wires`` between
-    them), ``signs`` (posts with panels), ``trees`` (branching ``tree_levels`` times),
-    ``bushes``, a chain-link ``fence``.
-    """
-
-    cars: Count = _range(1, 4)
-    lanes: Annotated[Range, AfterValidator(_inside(1, 4))] = _range(1, 2)
-    lane_width: Annotated[Range, AfterValidator(_inside(2.0, 5.0))] = _range(3.0, 3.6)
-    sidewalk: Annotated[Range, AfterValidator(_inside(1.0, 10.0))] = _range(2.0, 4.0)
-    parking: Parking = Field(default_factory=Parking)
-    parked: Count = _range(2, 8)
-    parking_angle_deg: Annotated[Range, AfterValidator(_inside(20.0, 90.0))] = _range(30, 90)
-    car_length: Annotated[Range, AfterValidator(_inside(3.0, 6.0))] = _range(3.6, 5.0)
-    car_width: Annotated[Range, AfterValidator(_inside(1.4, 2.4))] = _range(1.65, 1.95)
-    car_height: Annotated[Range, AfterValidator(_inside(1.2, 2.4))] = _range(1.35, 1.9)
-    poles: Count = _range(2, 5)
-    wires: Prob = 0.7
-    signs: Count = _range(1, 4)
-    trees: Count = _range(0, 3)
-    tree_levels: Annotated[Range, AfterValidator(_inside(1, 5))] = _range(3, 4)
-    bushes: Count = _range(0, 6)
-    fence: Prob = 0.3
-    storeys: Annotated[Range, AfterValidator(_inside(1, 30))] = _range(2, 7)
-    storey_height: Annotated[Range, AfterValidator(_inside(2.4, 6.0))] = _range(2.8, 3.8)
-    bay_width: Annotated[Range, AfterValidator(_inside(1.5, 8.0))] = _range(2.2, 4.0)
-    facade: FacadeMaterials = Field(default_factory=FacadeMaterials)
-    balconies: Prob = 0.35
-    setbacks: Prob = 0.3
-    shopfronts: Prob = 0.4
-
-    @model_validator(mode="after")
-    def _cars_fit(self) -> StreetParams:
-        if np.hypot(self.car_length.high, self.car_width.high) / 2 > CAR_HALF_DIAGONAL:
-            raise ValueError(
-                f"street.car_length high {self.car_length.high:g} and street.car_width high "
-                f"{self.car_width.high:g} give cars longer than {2 * CAR_HALF_DIAGONAL:g} m "
-                f"corner to corner (they stand {CAR_HALF_DIAGONAL:g} m inside the depth range)")
-        return self
-
-
-RoomLayouts = _weights(
-    "RoomLayouts", "Room shapes: a rectangular ``box``, an ``l_shape`` (one back corner "
-    "cut off), a ``corridor`` (narrow and deep, sometimes branching at its end), an "
-    "``open_plan`` (wide, with partition walls).", box=0.35, l_shape=0.2, corridor=0.2,
-    open_plan=0.25)
-FurnitureKinds = _weights("FurnitureKinds", "Furniture kinds (scenes/families/furniture.py).",
-                          table=1.0, chair=0.6, shelf=1.0, cabinet=1.0, sofa=0.7, lamp=0.5)
-
-
-#: A room length (m): > 0 and at most :data:`MAX_EXTENT`.
-RoomLength = Annotated[Range, AfterValidator(_positive), AfterValidator(_inside(0.0, MAX_EXTENT))]
-
-
-class IndoorParams(Strict):
-    """``indoor`` draws (docs/scenes.md, Indoor); lengths in metres, angles in radians.
-
-    Room: ``layout`` kind; ``width`` (``open_width`` for open plans, ``corridor_width``
-    for corridors), ``height`` and the ``camera_height`` above the floor, each widened
-    or raised where the near depth needs; the back wall at ``depth`` (a fraction of the
-    span from the near to the far depth); the room turned by ``yaw`` about the vertical
-    (``|yaw| <= 0.6``). Open plans get ``partitions``. ``windows``: openings in the walls
-    showing the sky or (``window_backdrop``) a lit, textured exterior plane, glazed with
-    probability ``window_glass``. ``furniture`` pieces drawn from ``furniture_kinds``,
-    sized by ``furniture_scale``; ``objects``: boxes and balls on the floor and on
-    furniture; ``mirrors`` and ``glass`` panes in random poses (on walls, free-standing);
-    ``textureless_walls``: share of rooms with untextured walls.
-    """
-
-    layout: RoomLayouts = Field(default_factory=RoomLayouts)
-    width: RoomLength = _range(3.0, 7.0)
-    open_width: RoomLength = _range(6.0, 12.0)
-    corridor_width: RoomLength = _range(1.2, 2.2)
-    depth: Annotated[Range, AfterValidator(_inside(0.05, 1.0))] = _range(0.6, 1.0)
-    height: RoomLength = _range(2.4, 3.2)
-    camera_height: RoomLength = _range(1.0, 1.7)
-    yaw: Annotated[Range, AfterValidator(_inside(-0.6, 0.6))] = _range(-0.35, 0.35)
-    partitions: Count = _range(1, 3)
-    windows: Count = _range(0, 2)
-    window_backdrop: Prob = 0.5
-    window_glass: Prob = 0.7
-    furniture: Count = _range(2, 6)
-    furniture_kinds: FurnitureKinds = Field(default_factory=FurnitureKinds)
-    furniture_scale: Annotated[Range, AfterValidator(_inside(0.25, 4.0))] = _range(0.85, 1.15)
-    objects: Count = _range(3, 8)
-    mirrors: Count = _range(0, 2)
-    glass: Count = _range(0, 2)
-    textureless_walls: Prob = 0.5
-
-    @model_validator(mode="after")
-    def _ceiling_above_camera(self) -> IndoorParams:
-        if self.height.low <= self.camera_height.high:
-            raise ValueError(f"indoor.height low {self.height.low:g} must be above "
-                             f"indoor.camera_height high {self.camera_height.high:g} (the "
-                             f"ceiling above the camera)")
-        return self
 
 
 # ------------------------------------------------------------- mis-rectification
@@ -524,7 +390,7 @@ class EnvironmentDraw(Strict):
     probability: Prob = 0.5
     maps: list[str] = Field(default_factory=lambda: list(BUILTIN_ENVIRONMENTS), min_length=1,
                             max_length=64)
-    intensity: Annotated[PositiveRange, _like(EnvmapLight, "intensity")] = _range(0.5, 2.0)
+    intensity: Annotated[PositiveRange, _like(EnvmapLight, "intensity")] = default_range(0.5, 2.0)
 
     @field_validator("maps")
     @classmethod
@@ -555,7 +421,7 @@ class BumpDraw(Strict):
     normal by about atan(0.1 * strength) whatever the surface's size."""
 
     probability: Prob = 0.5
-    strength: Annotated[PositiveRange, AfterValidator(_inside(0.0, 100.0))] = _range(1.0, 4.0)
+    strength: Annotated[PositiveRange, AfterValidator(inside(0.0, 100.0))] = default_range(1.0, 4.0)
 
 
 class GrainDraw(Strict):
@@ -566,18 +432,28 @@ class GrainDraw(Strict):
     of its coarsest octave) are drawn log-uniformly."""
 
     probability: Prob = 0.5
-    amplitude: Annotated[PositiveRange, _like(Grain, "amplitude")] = _range(0.1, 0.3)
-    period: Annotated[PositiveRange, _like(Grain, "period")] = _range(0.03, 0.12)
+    amplitude: Annotated[PositiveRange, _like(Grain, "amplitude")] = default_range(0.1, 0.3)
+    period: Annotated[PositiveRange, _like(Grain, "period")] = default_range(0.03, 0.12)
 
 
-class FamilyConfig(OmitsNone):
-    """One family's sampling ranges (see docs/scenes.md). ``miscalibration``, ``textures``,
-    ``environments``, ``grain`` and ``bump`` (optional, left out of the resolved config when absent)
-    sample miscalibrated rigs, photographs from a texture pool, HDR environment maps, fine grain and
-    bump maps; ``camera`` (likewise) records the fitted camera whose ``rig`` and ``sensor`` replaced
-    the family's (scenes/families/camera.py)."""
+class FamilyConfigBase(OmitsNone):
+    """What every family's config holds (see docs/scenes.md): the rig, disparity, render,
+    material, weather and sensor draws. Each family's class (:class:`Family`, registered in
+    its own module) narrows ``family`` to its tag, adds its own block (the field named like
+    the tag: ``flying``, ``street``, ``indoor``) and sets :attr:`min_depth_span`; the
+    discriminated union of those classes is :data:`scenes.families.FamilyConfig`.
 
-    family: Literal["flying", "street", "indoor"]
+    ``miscalibration``, ``textures``, ``environments``, ``grain`` and ``bump`` (optional,
+    left out of the resolved config when absent) sample miscalibrated rigs, photographs
+    from a texture pool, HDR environment maps, fine grain and bump maps; ``camera``
+    (likewise) records the fitted camera whose ``rig`` and ``sensor`` replaced the
+    family's (scenes/families/camera.py)."""
+
+    #: Least camera-z span (m) between the near depth and ``FAR_FRACTION`` * far depth
+    #: that the family's sampler needs (checked at the smallest ``fx * B``).
+    min_depth_span: ClassVar[float]
+
+    family: str
     rig: RigRanges = Field(default_factory=RigRanges)
     disparity: Range = Field(default_factory=lambda: Range(low=2.0, high=64.0))
     spp: int = Field(default=32, ge=1, le=65536)
@@ -587,9 +463,6 @@ class FamilyConfig(OmitsNone):
     materials: MaterialMix = Field(default_factory=MaterialMix)
     weather: WeatherProbs = Field(default_factory=WeatherProbs)
     sensor: SensorRanges = Field(default_factory=SensorRanges)
-    flying: FlyingParams = Field(default_factory=FlyingParams)
-    street: StreetParams = Field(default_factory=StreetParams)
-    indoor: IndoorParams = Field(default_factory=IndoorParams)
     miscalibration: MiscalibrationRanges | None = None
     textures: TexturePool | None = None
     environments: EnvironmentDraw | None = None
@@ -599,7 +472,7 @@ class FamilyConfig(OmitsNone):
     OMIT_NONE = ("miscalibration", "textures", "environments", "camera", "grain", "bump")
 
     @model_validator(mode="after")
-    def _reachable_depths(self) -> FamilyConfig:
+    def _reachable_depths(self) -> FamilyConfigBase:
         if self.disparity.low + self.rig.doffs <= 0:
             raise ValueError("disparity.low + rig.doffs must be > 0 (finite far depth)")
         need, span, near, far = depth_span(self)
@@ -619,14 +492,9 @@ class FamilyConfig(OmitsNone):
                 f"rig.doffs {self.rig.doffs:g}) = {far_depth:.4g} m) or the view's size "
                 f"there ({view:.4g} m) is above {MAX_EXTENT:g} m: raise disparity.low or "
                 f"lower rig.fx, rig.baseline or rig.width")
-        if self.family == "flying" and (size := smallest_flying_object(self)) < MIN_OBJECT_SIZE:
-            raise ValueError(
-                f"flying objects can be {size:.3g} m across, below {MIN_OBJECT_SIZE} m: raise "
-                f"flying.size.low, rig.width, rig.baseline, rig.fx or disparity.high, or "
-                f"lower disparity.low or rig.doffs")
         return self
 
-    def at_size(self, width: int, height: int) -> FamilyConfig:
+    def at_size(self, width: int, height: int) -> Self:
         """The same cameras and scenes rendered at ``width x height`` pixels
         (``mocha-synth generate --size``).
 
@@ -653,7 +521,7 @@ class FamilyConfig(OmitsNone):
                             ) from None
 
 
-def depth_span(cfg: FamilyConfig) -> tuple[float, float, float, float]:
+def depth_span(cfg: FamilyConfigBase) -> tuple[float, float, float, float]:
     """``(needed, worst span, near, usable far)`` in metres for ``cfg``'s sampler.
 
     Depths are ``fx B / (d + doffs)``; the span ``FAR_FRACTION * far - near`` grows with
@@ -663,10 +531,10 @@ def depth_span(cfg: FamilyConfig) -> tuple[float, float, float, float]:
     fb = cfg.rig.fx.low * cfg.rig.baseline.low
     near = fb / (cfg.disparity.high + cfg.rig.doffs)
     far = FAR_FRACTION * fb / (cfg.disparity.low + cfg.rig.doffs)
-    return MIN_DEPTH_SPAN[cfg.family], far - near, near, far
+    return cfg.min_depth_span, far - near, near, far
 
 
-def largest_extent(cfg: FamilyConfig) -> tuple[float, float]:
+def largest_extent(cfg: FamilyConfigBase) -> tuple[float, float]:
     """``(far depth, view size there)`` in metres at their largest: the far depth
     ``fx B / (d_min + doffs)`` at the high ``fx``, ``B``, and the view's larger side at
     that depth, ``max(width, height) / fx * far = max(width, height) B / (d_min + doffs)``
@@ -676,25 +544,23 @@ def largest_extent(cfg: FamilyConfig) -> tuple[float, float]:
     return far, max(cfg.rig.width, cfg.rig.height) * cfg.rig.baseline.high / d
 
 
-def smallest_flying_object(cfg: FamilyConfig) -> float:
-    """Least object size (m) flying.py can draw: ``flying.size`` times the view width at
-    the object's depth, least at the near depth, ``width / fx * near = width * B /
-    (d_max + doffs)``, capped at 45 % of the depth span; smallest at the low ``fx``, ``B``."""
-    _, _, near, far = depth_span(cfg)
-    view = cfg.rig.width * cfg.rig.baseline.low / (cfg.disparity.high + cfg.rig.doffs)
-    return min(cfg.flying.size.low * view, 0.45 * (far / FAR_FRACTION - near))
+@dataclass(frozen=True)
+class Family:
+    """A family's registration (``FAMILY`` in its module, listed in
+    scenes/families/__init__.py): its config class, whose ``family`` is a one-value
+    ``Literal`` (its tag) and whose own block is the field of that name, and its sampler
+    ``sample(cfg, rng) -> (SceneSpec, parameters)``."""
 
+    config: type[FamilyConfigBase]
+    sample: Callable[..., tuple[SceneSpec, dict]]
 
-def load_family_config(path: Path | str, camera=None) -> FamilyConfig:
-    """Read and validate a family YAML file (errors name the file and key); relative
-    paths in it (``textures.pool``, ``camera``) are taken from the file's folder.
-    ``camera``: a :class:`~scenes.families.camera.CameraFile` applied in place of the
-    one the file names (or of none)."""
-    from scenes.families.camera import with_camera
+    @property
+    def name(self) -> str:
+        """The family's tag (``flying``): its config's ``family`` value."""
+        (tag,) = get_args(self.config.model_fields["family"].annotation)
+        return tag
 
-    path = Path(path)
-    data = with_camera(read_structured(path), path, camera)
-    try:
-        return FamilyConfig.model_validate(data, context={"base_dir": path.parent.resolve()})
-    except ValidationError as exc:
-        raise SpecError(format_validation_error(exc, str(path))) from None
+    def default_block(self) -> dict:
+        """The family's own block at its defaults, as ``dataset.json`` records it."""
+        return self.config.model_fields[self.name].get_default(call_default_factory=True
+                                                              ).model_dump(mode="json")

@@ -38,7 +38,8 @@ from typing import Any
 from pydantic import ValidationError
 
 from scenes.errors import SpecError
-from scenes.families.config import FamilyConfig
+from scenes.families import validate_family_config
+from scenes.families.config import FamilyConfigBase
 
 #: Exponent of the error ratio.
 ALPHA = 1.0
@@ -135,7 +136,7 @@ def _set(data: dict, key: str, value: Any) -> None:
     data[section][name] = value
 
 
-def focused_values(cfg: FamilyConfig, factors: dict[str, float]) -> dict[str, dict]:
+def focused_values(cfg: FamilyConfigBase, factors: dict[str, float]) -> dict[str, dict]:
     """knob -> ``{"class", "factor", "before", "after"}`` for the knobs ``cfg`` uses
     (``after`` of ``disparity.high`` before the validity check)."""
     data = cfg.model_dump(mode="json")
@@ -172,7 +173,7 @@ def focused_values(cfg: FamilyConfig, factors: dict[str, float]) -> dict[str, di
     return out
 
 
-def focus_config(cfg: FamilyConfig, metrics: Path | str) -> tuple[FamilyConfig, dict]:
+def focus_config(cfg: FamilyConfigBase, metrics: Path | str) -> tuple[FamilyConfigBase, dict]:
     """``cfg`` reweighted by the metrics file (module rule) and the record of what was
     done, for ``dataset.json``'s ``focus``: the file's name and sha256, the rule's
     constants, the class errors, their mean, the factors and every knob before / after."""
@@ -183,12 +184,12 @@ def focus_config(cfg: FamilyConfig, metrics: Path | str) -> tuple[FamilyConfig, 
     for key, k in knobs.items():
         _set(data, key, k["after"])
     try:
-        focused = FamilyConfig.model_validate(data)
+        focused = validate_family_config(data)
     except ValidationError:  # only the widened disparity range can fail: keep it
         knobs["disparity.high"].update(after=knobs["disparity.high"]["before"],
                                        note="kept: the widened range would not validate")
         _set(data, "disparity.high", knobs["disparity.high"]["before"])
-        focused = FamilyConfig.model_validate(data)
+        focused = validate_family_config(data)
     record = {"metrics": Path(metrics).name, "metrics_sha256": digest, "metric": METRIC,
               "alpha": ALPHA, "clamp": [1 / CLAMP, CLAMP], "errors": errors,
               "mean_error": mean, "factors": factors, "knobs": knobs}

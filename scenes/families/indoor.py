@@ -13,8 +13,10 @@ window (reveal, exterior plane) lies no deeper than the far depth.
 from __future__ import annotations
 
 from collections import Counter
+from typing import Annotated, Literal
 
 import numpy as np
+from pydantic import AfterValidator, Field, model_validator
 
 from scenes import material_library as lib
 from scenes.families.common import (
@@ -28,7 +30,19 @@ from scenes.families.common import (
     target_depths,
     uniform,
 )
-from scenes.families.config import FAR_FRACTION, FamilyConfig
+from scenes.families.config import (
+    FAR_FRACTION,
+    MAX_EXTENT,
+    Count,
+    Family,
+    FamilyConfigBase,
+    Prob,
+    Range,
+    default_range,
+    inside,
+    positive,
+    weights_model,
+)
 from scenes.families.furniture import KINDS, Furniture
 from scenes.families.pieces import Piece, block, panel, placed, scaled, upright
 from scenes.families.roles import role_material
@@ -43,6 +57,76 @@ from scenes.families.rooms import (
     window_pieces,
 )
 from scenes.spec import MaterialSpec, ObjectSpec, RigSpec, SceneSpec, ShapeSpec
+from scenes.strict import Strict
+
+RoomLayouts = weights_model(
+    "RoomLayouts", "Room shapes: a rectangular ``box``, an ``l_shape`` (one back corner "
+    "cut off), a ``corridor`` (narrow and deep, sometimes branching at its end), an "
+    "``open_plan`` (wide, with partition walls).", box=0.35, l_shape=0.2, corridor=0.2,
+    open_plan=0.25)
+FurnitureKinds = weights_model("FurnitureKinds",
+                               "Furniture kinds (scenes/families/furniture.py).",
+                               table=1.0, chair=0.6, shelf=1.0, cabinet=1.0, sofa=0.7, lamp=0.5)
+
+
+#: A room length (m): > 0 and at most :data:`MAX_EXTENT`.
+RoomLength = Annotated[Range, AfterValidator(positive), AfterValidator(inside(0.0, MAX_EXTENT))]
+
+
+class IndoorParams(Strict):
+    """``indoor`` draws (docs/scenes.md, Indoor); lengths in metres, angles in radians.
+
+    Room: ``layout`` kind; ``width`` (``open_width`` for open plans, ``corridor_width``
+    for corridors), ``height`` and the ``camera_height`` above the floor, each widened
+    or raised where the near depth needs; the back wall at ``depth`` (a fraction of the
+    span from the near to the far depth); the room turned by ``yaw`` about the vertical
+    (``|yaw| <= 0.6``). Open plans get ``partitions``. ``windows``: openings in the walls
+    showing the sky or (``window_backdrop``) a lit, textured exterior plane, glazed with
+    probability ``window_glass``. ``furniture`` pieces drawn from ``furniture_kinds``,
+    sized by ``furniture_scale``; ``objects``: boxes and balls on the floor and on
+    furniture; ``mirrors`` and ``glass`` panes in random poses (on walls, free-standing);
+    ``textureless_walls``: share of rooms with untextured walls.
+    """
+
+    layout: RoomLayouts = Field(default_factory=RoomLayouts)
+    width: RoomLength = default_range(3.0, 7.0)
+    open_width: RoomLength = default_range(6.0, 12.0)
+    corridor_width: RoomLength = default_range(1.2, 2.2)
+    depth: Annotated[Range, AfterValidator(inside(0.05, 1.0))] = default_range(0.6, 1.0)
+    height: RoomLength = default_range(2.4, 3.2)
+    camera_height: RoomLength = default_range(1.0, 1.7)
+    yaw: Annotated[Range, AfterValidator(inside(-0.6, 0.6))] = default_range(-0.35, 0.35)
+    partitions: Count = default_range(1, 3)
+    windows: Count = default_range(0, 2)
+    window_backdrop: Prob = 0.5
+    window_glass: Prob = 0.7
+    furniture: Count = default_range(2, 6)
+    furniture_kinds: FurnitureKinds = Field(default_factory=FurnitureKinds)
+    furniture_scale: Annotated[Range, AfterValidator(inside(0.25, 4.0))] = default_range(0.85, 1.15)
+    objects: Count = default_range(3, 8)
+    mirrors: Count = default_range(0, 2)
+    glass: Count = default_range(0, 2)
+    textureless_walls: Prob = 0.5
+
+    @model_validator(mode="after")
+    def _ceiling_above_camera(self) -> IndoorParams:
+        if self.height.low <= self.camera_height.high:
+            raise ValueError(f"indoor.height low {self.height.low:g} must be above "
+                             f"indoor.camera_height high {self.camera_height.high:g} (the "
+                             f"ceiling above the camera)")
+        return self
+
+
+class IndoorConfig(FamilyConfigBase):
+    """A ``family: indoor`` config: the common blocks and ``indoor``. Its depth interval
+    must span :attr:`min_depth_span` 1 cm: its boxes are 10-35 % of the span, so they
+    stay >= 1 mm (smaller scales are not invertible transforms for ``SceneSpec``)."""
+
+    min_depth_span = 0.01
+
+    family: Literal["indoor"]
+    indoor: IndoorParams = Field(default_factory=IndoorParams)
+
 
 #: Tries to place one item before it is left out.
 TRIES = 12
@@ -192,7 +276,7 @@ def _materials(pieces: list[Piece], rng: np.random.Generator) -> list[MaterialSp
     return out
 
 
-def _windows(s: _Scene, cfg: FamilyConfig, rng: np.random.Generator,
+def _windows(s: _Scene, cfg: IndoorConfig, rng: np.random.Generator,
              wall_mats: list[MaterialSpec]) -> list[str]:
     p, room = cfg.indoor, s.room
     views = []
@@ -226,7 +310,7 @@ def _windows(s: _Scene, cfg: FamilyConfig, rng: np.random.Generator,
     return views
 
 
-def _partitions(s: _Scene, cfg: FamilyConfig, rng: np.random.Generator, wall_mat) -> int:
+def _partitions(s: _Scene, cfg: IndoorConfig, rng: np.random.Generator, wall_mat) -> int:
     room = s.room
     x0, x1, y0, y1 = room.bounds()
     count = 0
@@ -248,7 +332,7 @@ def _partitions(s: _Scene, cfg: FamilyConfig, rng: np.random.Generator, wall_mat
     return count
 
 
-def _furniture(s: _Scene, cfg: FamilyConfig, rng: np.random.Generator) -> Counter:
+def _furniture(s: _Scene, cfg: IndoorConfig, rng: np.random.Generator) -> Counter:
     p = cfg.indoor
     placed_kinds: Counter = Counter()
     for k in range(integer(p.furniture, rng)):
@@ -268,7 +352,7 @@ def _furniture(s: _Scene, cfg: FamilyConfig, rng: np.random.Generator) -> Counte
     return placed_kinds
 
 
-def _mirrors_and_glass(s: _Scene, cfg: FamilyConfig, rng: np.random.Generator) -> tuple[int, int]:
+def _mirrors_and_glass(s: _Scene, cfg: IndoorConfig, rng: np.random.Generator) -> tuple[int, int]:
     """Wall mirrors and standing mirrors; glazed pictures and free-standing glass screens,
     each turned any way about the vertical and leaning."""
     room = s.room
@@ -320,7 +404,7 @@ def _mirrors_and_glass(s: _Scene, cfg: FamilyConfig, rng: np.random.Generator) -
     return counts[0], counts[1]
 
 
-def _things(s: _Scene, cfg: FamilyConfig, rng: np.random.Generator) -> int:
+def _things(s: _Scene, cfg: IndoorConfig, rng: np.random.Generator) -> int:
     """Boxes and balls on the floor and on furniture tops (sizes as a share of the span
     so that they fit any depth interval)."""
     span = min(1.0, s.far - s.near)
@@ -353,7 +437,7 @@ def _things(s: _Scene, cfg: FamilyConfig, rng: np.random.Generator) -> int:
     return count
 
 
-def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[SceneSpec, dict]:
+def sample(cfg: IndoorConfig, rng: np.random.Generator) -> tuple[SceneSpec, dict]:
     """One scene and its manifest parameters."""
     rig = sample_rig(cfg, rng)
     depths = target_depths(cfg, rig)
@@ -404,3 +488,7 @@ def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[SceneSpec, dict
                    "windows": views, "furniture": dict(sorted(kinds.items())),
                    "mirrors": mirrors, "glass": panes, "objects": things,
                    "textureless_walls": plain, **params}
+
+
+#: The indoor family's registration (scenes/families/__init__.py).
+FAMILY = Family(IndoorConfig, sample)

@@ -14,16 +14,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from itertools import pairwise
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from scenes.builders import Z_UP_TO_WORLD
 from scenes.builders.primitives import rotation_z, translation
 from scenes.families.common import choose, uniform
-from scenes.families.config import IndoorParams
 from scenes.families.pieces import Piece, scaled
 from scenes.placement import nearest_seen_depth, plane_offset_for_depth
 from scenes.spec import RigSpec
+
+if TYPE_CHECKING:  # (indoor.py imports this module)
+    from scenes.families.indoor import IndoorParams
 
 #: Distance (m) the room reaches behind the camera.
 REAR = 0.5

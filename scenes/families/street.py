@@ -15,8 +15,10 @@ within ``CAR_HALF_DIAGONAL`` of their centre, 3 m inside both ends) lies between
 from __future__ import annotations
 
 from collections import Counter
+from typing import Annotated, Literal
 
 import numpy as np
+from pydantic import AfterValidator, Field, model_validator
 
 from scenes import material_library as lib
 from scenes.builders import (
@@ -42,12 +44,94 @@ from scenes.families.common import (
     target_depths,
     uniform,
 )
-from scenes.families.config import CAR_HALF_DIAGONAL, FAR_FRACTION, FamilyConfig, StreetParams
+from scenes.families.config import (
+    FAR_FRACTION,
+    Count,
+    Family,
+    FamilyConfigBase,
+    Prob,
+    Range,
+    default_range,
+    inside,
+    weights_model,
+)
 from scenes.families.pieces import Piece, block, rod, scaled, upright
 from scenes.families.roles import role_material, sized
 from scenes.placement import half_extent_at
 from scenes.spec import MaterialSpec, ObjectSpec, SceneSpec, ShapeSpec
+from scenes.strict import Strict
 from scenes.weather import daylight
+
+#: Half the corner-to-corner length (m) a street car may have: cars stand this far inside
+#: both ends of the depth range (StreetConfig.min_depth_span) whichever way they are turned.
+CAR_HALF_DIAGONAL = 3.0
+
+FacadeMaterials = weights_model(
+    "FacadeMaterials", "Wall materials of street buildings; ``glass``: curtain walls "
+    "(full-storey glazing).", brick=1.0, concrete=1.0, plaster=1.0, glass=0.3)
+Parking = weights_model("Parking", "Parking arrangement along each kerb (drawn per side).",
+                        none=0.3, parallel=0.45, angled=0.25)
+
+
+class StreetParams(Strict):
+    """``street`` draws (docs/scenes.md, Street); lengths in metres.
+
+    Road: ``lanes`` per direction of ``lane_width``, ``sidewalk`` width (widened where the
+    near depth needs), a parking lane per side drawn from ``parking`` with up to
+    ``parked`` cars (angled ones at ``parking_angle_deg`` to the kerb), ``cars`` more in
+    the traffic lanes; every car's size from ``car_length`` / ``car_width`` /
+    ``car_height``. Buildings: ``storeys`` of ``storey_height``, window bays
+    ``bay_width`` apart, wall material from ``facade``; ``balconies``, ``setbacks``
+    (an upper block set back from the street) and ``shopfronts`` (ground-floor shop
+    windows) are shares of buildings. Street furniture: ``poles`` (with ``wires`` between
+    them), ``signs`` (posts with panels), ``trees`` (branching ``tree_levels`` times),
+    ``bushes``, a chain-link ``fence``.
+    """
+
+    cars: Count = default_range(1, 4)
+    lanes: Annotated[Range, AfterValidator(inside(1, 4))] = default_range(1, 2)
+    lane_width: Annotated[Range, AfterValidator(inside(2.0, 5.0))] = default_range(3.0, 3.6)
+    sidewalk: Annotated[Range, AfterValidator(inside(1.0, 10.0))] = default_range(2.0, 4.0)
+    parking: Parking = Field(default_factory=Parking)
+    parked: Count = default_range(2, 8)
+    parking_angle_deg: Annotated[Range, AfterValidator(inside(20.0, 90.0))] = default_range(30, 90)
+    car_length: Annotated[Range, AfterValidator(inside(3.0, 6.0))] = default_range(3.6, 5.0)
+    car_width: Annotated[Range, AfterValidator(inside(1.4, 2.4))] = default_range(1.65, 1.95)
+    car_height: Annotated[Range, AfterValidator(inside(1.2, 2.4))] = default_range(1.35, 1.9)
+    poles: Count = default_range(2, 5)
+    wires: Prob = 0.7
+    signs: Count = default_range(1, 4)
+    trees: Count = default_range(0, 3)
+    tree_levels: Annotated[Range, AfterValidator(inside(1, 5))] = default_range(3, 4)
+    bushes: Count = default_range(0, 6)
+    fence: Prob = 0.3
+    storeys: Annotated[Range, AfterValidator(inside(1, 30))] = default_range(2, 7)
+    storey_height: Annotated[Range, AfterValidator(inside(2.4, 6.0))] = default_range(2.8, 3.8)
+    bay_width: Annotated[Range, AfterValidator(inside(1.5, 8.0))] = default_range(2.2, 4.0)
+    facade: FacadeMaterials = Field(default_factory=FacadeMaterials)
+    balconies: Prob = 0.35
+    setbacks: Prob = 0.3
+    shopfronts: Prob = 0.4
+
+    @model_validator(mode="after")
+    def _cars_fit(self) -> StreetParams:
+        if np.hypot(self.car_length.high, self.car_width.high) / 2 > CAR_HALF_DIAGONAL:
+            raise ValueError(
+                f"street.car_length high {self.car_length.high:g} and street.car_width high "
+                f"{self.car_width.high:g} give cars longer than {2 * CAR_HALF_DIAGONAL:g} m "
+                f"corner to corner (they stand {CAR_HALF_DIAGONAL:g} m inside the depth range)")
+        return self
+
+
+class StreetConfig(FamilyConfigBase):
+    """A ``family: street`` config: the common blocks and ``street``. Its depth interval
+    must span :attr:`min_depth_span` 6 m: cars stand 3 m inside both ends (trees 2 m /
+    3 m, poles 1 m / 2 m, puddles < 1 m)."""
+
+    min_depth_span = 6.0
+
+    family: Literal["street"]
+    street: StreetParams = Field(default_factory=StreetParams)
 
 #: Across-street depth (m) of the buildings lining the street.
 BLOCK_DEPTH = 12.0
@@ -137,12 +221,12 @@ def _sign(rng: np.random.Generator) -> tuple[list[Piece], float]:
     return pieces, height
 
 
-def sample(cfg: FamilyConfig, rng: np.random.Generator) -> tuple[SceneSpec, dict]:
+def sample(cfg: StreetConfig, rng: np.random.Generator) -> tuple[SceneSpec, dict]:
     """One scene and its manifest parameters."""
     rig = sample_rig(cfg, rng)
     depths = target_depths(cfg, rig)
     p = cfg.street
-    near, far = depths.near, depths.far * FAR_FRACTION  # far - near >= MIN_DEPTH_SPAN
+    near, far = depths.near, depths.far * FAR_FRACTION  # far - near >= StreetConfig.min_depth_span
     wet = rng.random() < cfg.weather.rain
     snowy = rng.random() < cfg.weather.snow
     # Camera height: the image's bottom edge sees the ground at fy * h / (H - cy), 2 % past
@@ -325,3 +409,7 @@ def _puddle(k: int, rng: np.random.Generator, road_half: float, near: float, far
     return ObjectSpec(name=f"puddle{k}", shape=ShapeSpec(type="disk"), material=lib.puddle(),
                       to_world=[[rx, 0, 0, float(rng.uniform(-road_half, road_half) * 0.7)],
                                 [0, 0, -1, h - 0.005], [0, rz, 0, z], [0, 0, 0, 1]])
+
+
+#: The street family's registration (scenes/families/__init__.py).
+FAMILY = Family(StreetConfig, sample)
