@@ -51,6 +51,7 @@ from render.imaging.exposure import pair_exposure
 from render.io import read_exr, read_pfm, read_png
 from render.masks import Mask
 from render.mitsuba.renderer import MitsubaRenderer
+from render.options import RenderOptions
 from render.pipeline import render_sample
 from scenes.colour import linear_to_srgb
 from scenes.families import load_family_config, sample_scene
@@ -98,7 +99,7 @@ def gradients(image: np.ndarray) -> tuple[float, float]:
 
 def run_pair(spec: SceneSpec, mode: str, spp: int, folder: Path) -> tuple[dict, list]:
     spec = spec.model_copy(update={"render": spec.render.model_copy(update={"denoise": mode})})
-    stats = render_sample(spec, folder, spp=spp, linear_exr=True)
+    stats = render_sample(spec, folder, RenderOptions(spp=spp, linear_exr=True))
     views = []
     for v in (0, 1):
         ch = read_exr(folder / f"im{v}.exr")

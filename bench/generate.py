@@ -49,6 +49,7 @@ import time
 
 from render.api import generate
 from render.corpus.dataset import Dataset
+from render.options import RenderOptions
 from render.pipeline import render_sample
 from scenes.families import load_family_config, sample_scene
 
@@ -81,7 +82,7 @@ def render_pair_case(config: Path, n: int, backend: str, size, spp: int) -> dict
         for i in range(n):
             spec = sample_scene(cfg, 0, i)[0]
             t0 = time.perf_counter()
-            st = render_sample(spec, Path(tmp) / f"{i}", spp=spp, backend=backend)
+            st = render_sample(spec, Path(tmp) / f"{i}", RenderOptions(backend=backend, spp=spp))
             seconds.append(time.perf_counter() - t0)
             truth.append(st.truth_s)
     mean = sum(seconds) / n

@@ -51,7 +51,6 @@ import time
 import numpy as np
 
 from render.corpus.engines import KEEP_CACHES_ENV, SAMPLES_PER_WORKER, WORKER_GROWTH_MB
-from render.names import DEFAULT_BACKEND
 
 REPO = Path(__file__).resolve().parents[1]
 TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
@@ -141,13 +140,16 @@ def slope(points: list[tuple[float, float]]) -> float | None:
 
 
 def first_job(config: Path, size, spp: int):
-    """Sample 0 of ``config`` at ``size`` as ``generate`` would send it to a worker."""
+    """Sample 0 of ``config`` at ``size`` and its options as ``generate`` would send them
+    to a worker."""
     from render.corpus.engines import FamilyJob
+    from render.options import RenderOptions
     from scenes.families import load_family_config
 
     cfg = load_family_config(config)
     rig = cfg.rig.model_copy(update={"width": size[0], "height": size[1]})
-    return FamilyJob(0, cfg.model_copy(update={"rig": rig}), 0, spp)
+    options = RenderOptions(spp=spp, clean_pass=cfg.sensor.clean_pass)
+    return FamilyJob(0, cfg.model_copy(update={"rig": rig}), 0), options
 
 
 def start_cost(config: Path, size, spp: int) -> dict:
@@ -157,10 +159,10 @@ def start_cost(config: Path, size, spp: int) -> dict:
 
     from render.corpus.engines import _Worker
 
-    job, out = first_job(config, size, spp), {}
+    (job, options), out = first_job(config, size, spp), {}
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        w = _Worker(get_context("spawn"), tmp, DEFAULT_BACKEND)
+        w = _Worker(get_context("spawn"), tmp, options)
         for name in ("first", "second"):
             w.send(job)
             connection.wait([w.conn, w.proc.sentinel])

@@ -87,7 +87,7 @@ def measure(spec, reference: bool, spp: int) -> dict:
     from render.sample_assets import SampleAssets
 
     t0 = time.perf_counter()
-    r = MitsubaRenderer(spec, SampleAssets(), reference=reference)
+    r = MitsubaRenderer(spec, SampleAssets(spec), reference=reference)
     build = time.perf_counter() - t0
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     dr.kernel_history()  # clear

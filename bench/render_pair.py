@@ -29,6 +29,7 @@ CHILD = r"""
 import json, sys, tempfile, time
 from pathlib import Path
 from render.pipeline import render_sample
+from render.options import RenderOptions
 from scenes.families import load_family_config, sample_scene
 from scenes.spec import SceneSpec
 w, h, spp, repeats = int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), int(sys.argv[5])
@@ -46,7 +47,7 @@ runs = []
 warm = 0 if sys.argv[6] == "scalar" else 1  # JIT variants: a first run compiles kernels
 for k in range(repeats + warm):
     with tempfile.TemporaryDirectory() as tmp:
-        st = render_sample(spec, Path(tmp) / "s", spp=spp)
+        st = render_sample(spec, Path(tmp) / "s", RenderOptions(spp=spp))
     runs.append({k: v for k, v in st.__dict__.items() if k != "files"})
 print(json.dumps(runs[warm:]))
 """

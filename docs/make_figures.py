@@ -32,6 +32,7 @@ from render.api import generate, render_file, render_sample, render_stress
 from render.corpus.dataset import mask_shares
 from render.corpus.preview import contact_sheet
 from render.io import read_pfm, read_png
+from render.options import RenderOptions
 from render.truth.layers import read_second_layer
 from scenes.families import FAMILIES, load_family_config, sample_scene
 from scenes.spec import SceneSpec
@@ -57,7 +58,7 @@ def shrink(path: Path) -> None:
 def quickstart() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         sample = Path(tmp) / "sample"
-        render_file(DOCS / "examples" / "two-objects.json", sample, spp=64)
+        render_file(DOCS / "examples" / "two-objects.json", sample, RenderOptions(spp=64))
         contact_sheet([sample], IMAGES / "quickstart.png", ["two-objects.json"])
 
 
@@ -112,7 +113,7 @@ def layered_figure(tmp: Path) -> None:
     """:func:`layer_panels` of ``reflective_1`` at 320x240."""
     case = reflective(default_rig(320, 240), 0)[1]
     folder = tmp / case.name
-    render_sample(SceneSpec.from_dict(case.scene), folder, spp=32)
+    render_sample(SceneSpec.from_dict(case.scene), folder, RenderOptions(spp=32))
     layer_panels(folder, IMAGES / "layered_truth.png")
 
 
@@ -134,7 +135,7 @@ def miscalibration_flow(tmp: Path) -> None:
     scene["rig"]["miscalibration"] = {"pitch": 1.0, "roll": 1.0, "focal_scale": 0.01,
                                       "cy_offset": 1.0}
     sample = tmp / "miscalibrated"
-    render_sample(SceneSpec.from_dict(scene), sample, spp=16)
+    render_sample(SceneSpec.from_dict(scene), sample, RenderOptions(spp=16))
     flow, disp = read_pfm(sample / "flow0.pfm"), read_pfm(sample / "disp0.pfm")
     valid = flow[..., 2] > 0
     fig = Figure(figsize=(10.4, 2.3), dpi=90)

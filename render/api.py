@@ -11,6 +11,7 @@ from pathlib import Path
 
 from render.corpus.engines import FamilyJob, SceneJob, run_corpus
 from render.names import DEFAULT_BACKEND
+from render.options import DEFAULT_OPTIONS, RenderOptions
 from render.paths import check_output_folder
 from render.pipeline import RenderStats, render_sample
 from scenes.errors import SpecError
@@ -22,15 +23,13 @@ from scenes.stress import default_rig, suite_cases
 from scenes.suite_names import SUITE_NAMES
 
 
-def render_file(scene_path: Path, out: Path, spp: int | None = None, overwrite: bool = False,
-                linear_exr: bool = False, backend: str = DEFAULT_BACKEND,
-                clean_pass: bool = False) -> RenderStats:
-    """``mocha-synth render``: load a JSON/YAML scene file and render it into ``out``
-    (``clean_pass``: also the clean images, :func:`render.pipeline.render_sample`)."""
+def render_file(scene_path: Path, out: Path,
+                options: RenderOptions = DEFAULT_OPTIONS) -> RenderStats:
+    """``mocha-synth render``: load a JSON/YAML scene file and render it into ``out`` with
+    ``options`` (:func:`render.pipeline.render_sample`)."""
     scene_path = Path(scene_path)
     spec = SceneSpec.load(scene_path)
-    return render_sample(spec, out, scene_path.parent.resolve(), spp, overwrite, linear_exr,
-                         backend, clean_pass)
+    return render_sample(spec, out, options, scene_path.parent.resolve())
 
 
 def render_stress(suite: str, out: Path, width: int = 320, height: int = 240,
@@ -42,12 +41,13 @@ def render_stress(suite: str, out: Path, width: int = 320, height: int = 240,
                         f"{', '.join([*SUITE_NAMES, 'all'])})")
     out = check_output_folder(out, resumable=True)
     rig = default_rig(width, height)
-    jobs = [SceneJob(i, case.scene, spp, {"family": f"stress/{name}", "suite": name,
-                                          "case": case.name, "params": case.params})
+    jobs = [SceneJob(i, case.scene, {"family": f"stress/{name}", "suite": name,
+                                     "case": case.name, "params": case.params})
             for i, (name, case) in enumerate(suite_cases(suite, rig, seed))]
     meta = {"kind": "stress", "seed": seed,
             "config": {"suite": suite, "width": width, "height": height, "spp": spp}}
-    return run_corpus(Path(out), jobs, meta, workers=workers, progress=progress)
+    return run_corpus(Path(out), jobs, meta, RenderOptions(spp=spp), workers=workers,
+                      progress=progress)
 
 
 def generate(config: Path, out: Path, n: int, seed: int = 0, spp: int | None = None,
@@ -63,7 +63,9 @@ def generate(config: Path, out: Path, n: int, seed: int = 0, spp: int | None = N
     disparity range scale with the width). ``focus``, a
     metrics file of ``evaluate``, reweights the config toward the classes with the
     highest error (:func:`scenes.families.focus.focus_config`); ``dataset.json`` then
-    holds the focused config and, under ``focus``, the weights used.
+    holds the focused config and, under ``focus``, the weights used. The samples are
+    rendered with ``backend`` and ``spp`` and keep their clean pass where the config says
+    ``sensor: {clean_pass: true}`` (:class:`render.options.RenderOptions`).
     """
     out = check_output_folder(out, resumable=True)
     cfg = load_family_config(config)
@@ -72,11 +74,12 @@ def generate(config: Path, out: Path, n: int, seed: int = 0, spp: int | None = N
     focused = None
     if focus is not None:
         cfg, focused = focus_config(cfg, focus)
-    jobs = [FamilyJob(i, cfg, seed, spp) for i in range(n)]
+    jobs = [FamilyJob(i, cfg, seed) for i in range(n)]
+    options = RenderOptions(backend=backend, spp=spp, clean_pass=cfg.sensor.clean_pass)
     meta = {"kind": "corpus", "seed": seed, "config": cfg.model_dump(mode="json"),
             "spp_override": spp, "backend": backend}
     if cfg.textures is not None:  # resuming needs the same pool content
         meta["texture_pool"] = pool_fingerprint(cfg.textures.folder)
     if focused is not None:
         meta["focus"] = focused
-    return run_corpus(Path(out), jobs, meta, workers, engine, ray_address, backend, progress)
+    return run_corpus(Path(out), jobs, meta, options, workers, engine, ray_address, progress)

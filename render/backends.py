@@ -42,8 +42,9 @@ _RENDERERS = {"mitsuba": ("render.mitsuba.renderer", "MitsubaRenderer"),
 def image_backend(name: str, spec: SceneSpec,
                   assets: SampleAssets | None = None) -> ImageBackend:
     """The backend ``name`` (one of :data:`render.names.BACKENDS`) for ``spec``, its scene built
-    (textures and meshes from ``assets``, whose ``base_dir`` resolves relative paths; a
-    fresh :class:`~render.sample_assets.SampleAssets` without one when None)."""
+    (the rig, textures and meshes from ``assets``, whose ``base_dir`` resolves relative
+    paths; a fresh :class:`~render.sample_assets.SampleAssets` of ``spec`` without one when
+    None)."""
     if name not in _RENDERERS:
         raise SpecError(f"--backend: unknown backend '{name}' ({' or '.join(BACKENDS)})")
     module, cls = _RENDERERS[name]

@@ -1,10 +1,12 @@
-"""What one sample's scene builds share: texture images and triangle meshes, made once.
+"""What one sample's scene builds share: its stereo rig, texture images and triangle
+meshes, each made once, and the folder relative paths are resolved from.
 
 A sample may build several scenes (the images of each view, the geometry the ground
-truth casts against, particles) in up to two backends; each asks this cache for the
-texture of a material and the triangles of a mesh object instead of generating or
-loading them again. One cache belongs to one sample (one :class:`SceneSpec`) and is
-dropped with it.
+truth casts against, particles) in up to two backends; each takes the rig from here and
+asks this cache for the texture of a material and the triangles of a mesh object instead
+of generating or loading them again; the ground truth and the sample's writers take the
+rig and ``base_dir`` from here too. One cache belongs to one sample (one
+:class:`SceneSpec`) and is dropped with it.
 """
 
 from __future__ import annotations
@@ -14,19 +16,23 @@ from pathlib import Path
 
 import numpy as np
 
+from render.rig import StereoRig
 from scenes.meshes import TriangleMesh, box_projected, load_mesh
-from scenes.spec import MaterialSpec, ObjectSpec
+from scenes.spec import MaterialSpec, ObjectSpec, SceneSpec
 from scenes.textures import texture_image
 
 
 class SampleAssets:
-    """Per-sample cache of texture images and mesh triangles.
+    """Per-sample cache of the rig, texture images and mesh triangles.
 
     Args:
+        spec: the sample's scene; its rig is built here, once
+            (:meth:`render.rig.StereoRig.from_spec`, attribute ``rig``).
         base_dir: the folder relative mesh and image texture paths are resolved from.
     """
 
-    def __init__(self, base_dir: Path | None = None):
+    def __init__(self, spec: SceneSpec, base_dir: Path | None = None):
+        self.rig = StereoRig.from_spec(spec.rig)
         self.base_dir = base_dir
         self._textures: dict[str, np.ndarray] = {}
         self._meshes: dict[str, TriangleMesh] = {}

@@ -11,6 +11,7 @@ import os
 import shutil
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,7 +27,6 @@ from render.io import (
 )
 from render.masks import nocc_from_masks
 from render.paths import temporary
-from render.rig import StereoRig
 from render.truth.layers import write_second_layer
 from render.truth.views import ViewTruth
 from scenes.errors import SpecError
@@ -34,6 +34,9 @@ from scenes.photos import copy_name, file_sha256
 from scenes.spec import EnvmapLight, ObjectSpec, SceneSpec, ShapeSpec
 from scenes.strict import resolve_path
 from scenes.texture_spec import ImageTexture
+
+if TYPE_CHECKING:
+    from render.sample_assets import SampleAssets
 
 #: The files every sample folder has. Samples rendered since layered ground truth also
 #: have :data:`render.truth.layers.LAYER_FILES` (readers accept samples without them); fog adds
@@ -53,24 +56,25 @@ def depth_channels(t: ViewTruth) -> dict[str, np.ndarray]:
             "material": t.material.astype(np.uint32)}
 
 
-def write_sample_files(folder: Path, spec: SceneSpec, rig: StereoRig,
+def write_sample_files(folder: Path, spec: SceneSpec, assets: SampleAssets,
                        images: tuple[np.ndarray, np.ndarray],
                        truths: tuple[ViewTruth, ViewTruth],
                        linear: tuple[np.ndarray, np.ndarray] | None = None,
-                       flow: np.ndarray | None = None, base_dir: Path | None = None,
+                       flow: np.ndarray | None = None,
                        clean: tuple[np.ndarray, np.ndarray] | None = None) -> None:
     """Write every file of one sample into an existing, empty ``folder``.
 
     Args:
-        rig: the rig that rendered the images (``calib.json`` gets its nominal
-            calibration, and its true one when it is miscalibrated).
+        assets: the sample's :class:`~render.sample_assets.SampleAssets`: its ``rig``,
+            which rendered the images (``calib.json`` gets its nominal calibration, and
+            its true one when it is miscalibrated), and its ``base_dir``, where the
+            scene's relative image texture paths are resolved.
         images: the two (H, W, 3) uint8 sRGB images (after the sensor model).
         truths: the two views' ground truth of the nominal rig (with layer 2, its files
             too).
         linear: optional (H, W, 3) float32 linear radiance per view for im*.exr.
         flow: optional (H, W, 3) float32 left-to-right correspondence (dx, dy, valid)
             under the true geometry, for ``flow0.pfm`` (miscalibrated rigs only).
-        base_dir: where the scene's relative image texture paths are resolved.
         clean: optional (H, W, 3) uint8 sRGB clean pass per view for :data:`CLEAN_FILES`.
     """
     for view in (0, 1):
@@ -90,11 +94,11 @@ def write_sample_files(folder: Path, spec: SceneSpec, rig: StereoRig,
     if flow is not None:
         write_pfm(folder / "flow0.pfm", flow)
     write_png_u8(folder / "mask0nocc.png", nocc_from_masks(truths[0].masks))
-    rig.write_calib_json(folder / "calib.json")
+    assets.rig.write_calib_json(folder / "calib.json")
     valid = np.isfinite(truths[0].depth)
     ndisp = int(np.ceil(truths[0].disparity[valid].max())) + 1 if valid.any() else None
-    rig.write_calib_txt(folder / "calib.txt", ndisp=ndisp)
-    write_text(folder / "scene.json", externalised(spec, folder, base_dir).to_json())
+    assets.rig.write_calib_txt(folder / "calib.txt", ndisp=ndisp)
+    write_text(folder / "scene.json", externalised(spec, folder, assets.base_dir).to_json())
 
 
 def texture_copied(obj: ObjectSpec, folder: Path, base_dir: Path | None, field: str

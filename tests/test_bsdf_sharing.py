@@ -54,10 +54,10 @@ def test_smooth_glass_dielectric_matches_principled(cos_theta):
     lobe, from outside and from inside (total internal reflection past ~42 degrees)."""
     mi = mitsuba()
     assert is_smooth_glass(GLASS)
-    fast_dict = bsdf_dict(GLASS, SampleAssets())
+    fast_dict = bsdf_dict(GLASS, SampleAssets(_scene(1, 0)))
     assert fast_dict["type"] == "dielectric"
     fast = mi.load_dict(fast_dict)
-    reference = mi.load_dict(bsdf_dict(GLASS, SampleAssets(), reference=True))
+    reference = mi.load_dict(bsdf_dict(GLASS, SampleAssets(_scene(1, 0)), reference=True))
     fr, ft = _lobe_means(fast, cos_theta)
     rr, rt = _lobe_means(reference, cos_theta)
     # principled picks reflection with probability F: binomial noise on its means
@@ -70,7 +70,7 @@ def test_smooth_glass_dielectric_matches_principled(cos_theta):
 
 def test_only_smooth_untextured_solid_glass_changes_plugin():
     glass = GLASS.model_dump()
-    assets, bitmaps = SampleAssets(), {}
+    assets, bitmaps = SampleAssets(_scene(1, 0)), {}
     for change in [{"roughness": 0.05}, {"transmission": 0.5}, {"thin": True},
                    {"texture": {"type": "noise", "scale": 0.1, "seed": 1}},
                    {"transmission": 0.0, "metallic": 1.0}]:
@@ -138,7 +138,7 @@ def test_images_agree_within_render_noise():
 
 def test_equal_materials_share_one_bsdf_and_repeats_one_texture():
     spec = _scene(4, 0)
-    assets = SampleAssets()
+    assets = SampleAssets(spec)
     bsdfs = SceneBsdfs(assets)
     ground, wall, cube0, cube1, _ = spec.objects
     assert bsdfs.get(cube0.material) is bsdfs.get(cube1.material)
@@ -155,7 +155,7 @@ def test_equal_materials_share_one_bsdf_and_repeats_one_texture():
 
 def _truth_digests(spec: SceneSpec, assets: SampleAssets, reference: bool) -> dict[str, str]:
     renderer = MitsubaRenderer(spec, assets, reference)
-    truth = ground_truth(spec, None, assets, renderer)
+    truth = ground_truth(spec, assets, renderer)
     out = {"lends its scene": str(renderer.solid_scene is not None)}
     for v in (0, 1):
         t = truth.truth(v)
@@ -184,7 +184,7 @@ def test_ground_truth_bit_identical_on_family_samples(family, lends):
     specs = (sample_scene(cfg, 11, index)[0] for index in range(12))
     spec = next(s for s in specs if family == "indoor"
                 or any(o.is_particle for o in s.objects) == (lends == "False"))
-    assets = SampleAssets()  # textures and meshes made once for both
+    assets = SampleAssets(spec)  # textures and meshes made once for both
     fast, reference = _truth_digests(spec, assets, False), _truth_digests(spec, assets, True)
     assert fast.pop("lends its scene") == lends
     reference.pop("lends its scene")

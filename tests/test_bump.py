@@ -73,7 +73,7 @@ def _patch_mean(image: np.ndarray) -> float:
 def test_bump_shades_as_the_plane_its_slope_describes(tmp_path, back):
     def render(turn, bump):
         spec = _scene(tmp_path, turn, bump, back)
-        return _patch_mean(MitsubaRenderer(spec, SampleAssets(tmp_path)).render_view(0, SPP))
+        return _patch_mean(MitsubaRenderer(spec, SampleAssets(spec, tmp_path)).render_view(0, SPP))
 
     bumped = render(0.0, BUMP)
     tilted = render(TILT, None)
@@ -131,7 +131,7 @@ def test_cycles_bump_matches_mitsuba(tmp_path, back):
 
     def both(turn, bump):
         spec = _scene(tmp_path, turn, bump, back)
-        return [_patch_mean(r(spec, SampleAssets(tmp_path)).render_view(0, SPP))
+        return [_patch_mean(r(spec, SampleAssets(spec, tmp_path)).render_view(0, SPP))
                 for r in (CyclesRenderer, MitsubaRenderer)]
 
     (cycles_bumped, mitsuba_bumped), (cycles_flat, mitsuba_flat) = both(0.0, BUMP), both(0.0, None)

@@ -25,6 +25,7 @@ from render.imaging.exposure import pair_exposure
 from render.imaging.sensor import apply_sensor, clean_sensor
 from render.io import read_exr, read_pfm, read_png
 from render.masks import Mask, has
+from render.options import RenderOptions
 from render.pipeline import render_sample
 from render.rig import StereoRig
 from scenes.errors import SpecError
@@ -55,7 +56,7 @@ def test_clean_is_the_final_image_before_the_sensor_step(tmp_path):
     spec, _ = sample_scene(load_family_config(config(tmp_path)), seed=3, index=0)
     assert spec.fog is not None and spec.sensor.right is not None
     out = tmp_path / "s"
-    render_sample(spec, out, linear_exr=True, clean_pass=True)
+    render_sample(spec, out, RenderOptions(linear_exr=True, clean_pass=True))
     rig = StereoRig.read_calib_json(out / "calib.json")
     linear = [np.stack([read_exr(out / f"im{v}.exr")[c] for c in "RGB"], -1) for v in (0, 1)]
     scale = pair_exposure(linear[0], spec.sensor)
@@ -73,7 +74,7 @@ def test_clean_is_the_final_image_before_the_sensor_step(tmp_path):
 
 def test_with_the_sensor_model_off_clean_equals_final(tmp_path):
     spec, _ = sample_scene(load_family_config(config(tmp_path, model="off")), seed=3, index=0)
-    render_sample(spec, tmp_path / "s", clean_pass=True)
+    render_sample(spec, tmp_path / "s", RenderOptions(clean_pass=True))
     for v in (0, 1):
         assert np.array_equal(rgb(tmp_path / "s" / f"im{v}.png"),
                               rgb(tmp_path / "s" / f"im{v}_clean.png"))

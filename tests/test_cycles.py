@@ -14,6 +14,7 @@ from render.cycles.renderer import CyclesRenderer
 from render.cycles.session import fresh_session
 from render.masks import Mask
 from render.mitsuba.renderer import MitsubaRenderer
+from render.options import RenderOptions
 from render.pipeline import ground_truth
 from scenes.errors import SpecError
 from scenes.spec import SceneSpec
@@ -211,5 +212,5 @@ def test_pool_workers_start_after_bpy_was_imported_here(tmp_path):
         "to_world": affine((4, 4, 1), (0, 0, 3))}], spp=2)
     jobs = [SceneJob(i, scene) for i in range(2)]
     counts = run_corpus(tmp_path / "ds", jobs, {"kind": "test", "seed": 0, "config": {}},
-                        workers=2, backend="cycles")
+                        RenderOptions(backend="cycles"), workers=2)
     assert counts == {"done": 2, "skipped": 0, "failed": 0}

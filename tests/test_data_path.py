@@ -15,6 +15,7 @@ from render.corpus.dataset import Dataset, sha256
 from render.masks import Mask, has
 from render.mitsuba.geometry import mitsuba_ground_truth
 from render.mitsuba.renderer import MitsubaRenderer
+from render.options import RenderOptions
 from render.pipeline import ground_truth, render_sample
 from render.sample_assets import SampleAssets
 from render.truth.edges import RiskyGeometry, edge_mask, exhaustive_edge_mask
@@ -151,7 +152,7 @@ def test_each_texture_and_mesh_is_made_once_per_sample(tmp_path, monkeypatch, ba
     real_texture, real_mesh = render.sample_assets.texture_image, render.sample_assets.load_mesh
     monkeypatch.setattr(render.sample_assets, "texture_image", counted_texture)
     monkeypatch.setattr(render.sample_assets, "load_mesh", counted_mesh)
-    render_sample(_textured_scene(), tmp_path / "s", backend=backend)
+    render_sample(_textured_scene(), tmp_path / "s", RenderOptions(backend=backend))
     assert sorted(made) == ["objects[0].material", "objects[2].material"]
     assert sorted(loaded) == ["objects[0].shape", "objects[1].shape"]
     assert (tmp_path / "s" / "disp0.pfm").exists()
@@ -165,8 +166,8 @@ def test_the_geometry_only_scene_gives_the_truth_of_the_image_scene():
     spec = SceneSpec.from_dict(spec.model_dump(mode="json"))
     images = MitsubaRenderer(spec)
     assert images.solid_scene is not None
-    shared = mitsuba_ground_truth(spec, SampleAssets(), images.solid_scene)
-    own = mitsuba_ground_truth(spec, SampleAssets())
+    shared = mitsuba_ground_truth(spec, SampleAssets(spec), images.solid_scene)
+    own = mitsuba_ground_truth(spec, SampleAssets(spec))
     assert own.caster.scene is not images.solid_scene
     for view in (0, 1):
         a, b = shared.truth(view), own.truth(view)
@@ -188,7 +189,7 @@ def test_risky_geometry_holds_every_surface_and_which_are_closed():
                {"name": "quad", "shape": quad, "to_world": affine((1, 1, 1), (2, 0, 5.0))}]
     lights = [{"type": "constant"}, {"type": "area", "to_world": affine((1, 1, 1), (0, 3, 5))}]
     spec = SceneSpec.from_dict(scene_dict(rig_dict(), objects, lights=lights))
-    risky = RiskyGeometry.from_spec(spec, SampleAssets())
+    risky = RiskyGeometry.from_spec(spec, SampleAssets(spec))
     assert [p.kind for p in risky.primitives] == ["rectangle", "cube", "rectangle"]
     assert risky.meshes.boundary.shape == (4, 2, 3) and risky.meshes.folds.shape == (1, 2, 3)
     assert risky.closed.tolist() == [0, 0, 1, 0, 0]

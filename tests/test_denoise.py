@@ -12,6 +12,7 @@ from conftest import affine, rig_dict, scene_dict
 from render.imaging.denoise import denoise
 from render.io import read_exr
 from render.mitsuba.renderer import MitsubaRenderer
+from render.options import RenderOptions
 from render.pipeline import render_sample
 from scenes.errors import SpecError
 from scenes.families import load_family_config, sample_scene
@@ -47,7 +48,7 @@ def pairs(tmp_path_factory):
     """The same scene rendered into sample folders with render.denoise off and oidn."""
     root = tmp_path_factory.mktemp("denoise")
     for mode in ("off", "oidn"):
-        render_sample(_scene(mode), root / mode, linear_exr=True)
+        render_sample(_scene(mode), root / mode, RenderOptions(linear_exr=True))
     return root
 
 

@@ -21,6 +21,7 @@ from render.api import render_file, render_sample
 from render.io import read_exr, read_pfm, read_png, write_exr
 from render.masks import Mask, has
 from render.mitsuba.scene import envmap_to_world
+from render.options import RenderOptions
 from render.pipeline import ground_truth
 from scenes.environments import BUILTIN_ENVIRONMENTS, builtin_environments
 from scenes.errors import SpecError
@@ -59,8 +60,8 @@ def rendered(tmp_path_factory):
     const = SceneSpec.from_dict(scene({"type": "constant", "radiance": 0.8}))
     env = SceneSpec.from_dict(scene({"type": "envmap", "builtin": "forest",
                                      "rotation": 30.0, "intensity": 1.5}))
-    render_sample(const, root / "const", linear_exr=True)
-    render_sample(env, root / "env", linear_exr=True)
+    render_sample(const, root / "const", RenderOptions(linear_exr=True))
+    render_sample(env, root / "env", RenderOptions(linear_exr=True))
     return root / "const", root / "env"
 
 
@@ -155,7 +156,7 @@ def test_envmap_file_path_renders_like_the_built_in(tmp_path):
     (tmp_path / "maps").mkdir()
     write_exr(tmp_path / "maps" / "two.exr", {c: img[..., k] for k, c in enumerate("RGB")})
     path = write_scene(tmp_path, scene({"type": "envmap", "path": "maps/two.exr"}))
-    render_file(path, tmp_path / "out", linear_exr=True)
+    render_file(path, tmp_path / "out", RenderOptions(linear_exr=True))
     lin = read_exr(tmp_path / "out" / "im0.exr")
     sky = (read_png(tmp_path / "out" / "masks0.png") & int(Mask.SKY)) != 0
     top = np.stack([lin[c] for c in "RGB"], -1)[sky]
@@ -211,7 +212,7 @@ def test_cycles_renders_the_envmap_like_mitsuba(tmp_path):
     shutil.copyfile(builtin_environments()["forest"], tmp_path / "maps" / "forest.exr")
     spec = SceneSpec.from_dict(scene({"type": "envmap", "path": "maps/forest.exr",
                                       "rotation": 30.0, "intensity": 1.5}))
-    grey = [r(spec, SampleAssets(tmp_path)).render_view(0, 16).mean(-1)
+    grey = [r(spec, SampleAssets(spec, tmp_path)).render_view(0, 16).mean(-1)
             for r in (CyclesRenderer, MitsubaRenderer)]
     inner = ndimage.binary_erosion(~np.isfinite(ground_truth(spec).truth(0).depth),
                                    iterations=3)

@@ -21,6 +21,7 @@ from test_cli import cli
 
 from render.api import render_file, render_sample
 from render.io import read_png
+from render.options import RenderOptions
 from scenes.colour import srgb_to_linear
 from scenes.errors import SpecError
 from scenes.photos import file_sha256
@@ -151,7 +152,7 @@ def test_cycles_renders_image_textures_like_mitsuba(tmp_path):
     data["render"]["spp"] = 32
     spec = SceneSpec.from_dict(data, base_dir=tmp_path / "scene")
     base = tmp_path / "scene"
-    render_sample(spec, tmp_path / "cycles", base_dir=base, backend="cycles")
+    render_sample(spec, tmp_path / "cycles", RenderOptions(backend="cycles"), base)
     render_sample(spec, tmp_path / "mitsuba", base_dir=base)
     render_sample(SceneSpec.from_dict(scene(procedural_texture)), tmp_path / "procedural")
     for name in TRUTH_FILES:

@@ -15,6 +15,7 @@ from render.corpus.export import export_dataset
 from render.io import read_kitti_disparity, read_pfm, read_png, write_exr
 from render.masks import Mask, has
 from render.pipeline import ground_truth
+from render.sample_assets import SampleAssets
 from render.truth.layers import LAYER_FILES, read_second_layer, reflect
 from render.truth.views import pixel_rays
 from scenes.errors import SpecError
@@ -74,7 +75,8 @@ def test_reflective_suite_mirrors_reflect_textured_surroundings(case):
 def test_sample_folders_hold_layer2_files_equal_to_the_truth(corpus):
     for folder in samples(corpus):
         assert all((folder / name).is_file() for name in LAYER_FILES)
-        renderer = ground_truth(SceneSpec.load(folder / "scene.json"), folder)
+        spec = SceneSpec.load(folder / "scene.json")
+        renderer = ground_truth(spec, SampleAssets(spec, folder))
         for view in (0, 1):
             layer, truth = read_second_layer(folder, view), renderer.truth(view).layer2
             np.testing.assert_array_equal(layer.disparity, truth.disparity)

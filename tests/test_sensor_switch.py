@@ -12,6 +12,7 @@ from PIL import Image
 
 from render.imaging.exposure import pair_exposure
 from render.io import read_exr
+from render.options import RenderOptions
 from render.pipeline import render_sample
 from scenes.colour import linear_to_srgb
 from scenes.errors import SpecError
@@ -96,7 +97,7 @@ def test_a_rendered_pair_with_the_sensor_off_has_no_noise(tmp_path):
         path.write_text(TINY % model)
         spec, _ = sample_scene(load_family_config(path), seed=3, index=0)
         out = tmp_path / model
-        render_sample(spec, out, linear_exr=True)
+        render_sample(spec, out, RenderOptions(linear_exr=True))
         linear = []
         for v in (0, 1):
             ch = read_exr(out / f"im{v}.exr")

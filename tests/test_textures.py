@@ -200,7 +200,7 @@ def test_texture_repeat_scales_the_cycles_uvs_and_shares_one_bitmap():
     spec = SceneSpec.from_dict({"rig": {"width": 8, "height": 6, "fx": 8, "fy": 8, "cx": 4,
                                         "cy": 3, "baseline": 0.1},
                                 "objects": [obj(1.0), obj(2.5)], "render": {"spp": 1}})
-    assets = SampleAssets()
+    assets = SampleAssets(spec)
     uv1 = _object_geometry(spec.objects[0], assets, "objects[0]")[2]
     uv25 = _object_geometry(spec.objects[1], assets, "objects[1]")[2]
     assert np.allclose(uv25, 2.5 * uv1) and uv1.max() == pytest.approx(1.0)

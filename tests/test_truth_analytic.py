@@ -10,6 +10,7 @@ from conftest import affine, rig_dict, rotation_xyz, scene_dict
 from render.masks import Mask, has
 from render.pipeline import ground_truth
 from render.rig import StereoRig
+from render.sample_assets import SampleAssets
 from scenes.spec import RigSpec, SceneSpec
 
 TOL_PX = 1e-3
@@ -168,7 +169,8 @@ def test_mesh_file_matches_the_canonical_primitive(truth_of, tmp_path):
         box.export(tmp_path / f"box.{ext}")
         data = scene_dict(rig, [{"name": "c", "shape": {"type": "mesh", "path": f"box.{ext}"},
                                  "to_world": pose}])
-        r = ground_truth(SceneSpec.from_dict(data, base_dir=tmp_path), tmp_path)
+        spec = SceneSpec.from_dict(data, base_dir=tmp_path)
+        r = ground_truth(spec, SampleAssets(spec, tmp_path))
         for ref, view in ((ref0, 0), (ref1, 1)):
             got = r.truth(view)
             np.testing.assert_array_equal(got.masks, ref.masks)

@@ -20,10 +20,11 @@ from train.formats import FORMATS, STREAMED
 
 def _cmd_render(args: argparse.Namespace) -> int:
     from render.api import render_file
+    from render.options import RenderOptions
 
-    stats = render_file(args.scene, args.out, spp=args.spp, overwrite=args.force,
-                        linear_exr=args.linear_exr, backend=args.backend,
-                        clean_pass=args.clean_pass)
+    stats = render_file(args.scene, args.out, RenderOptions(
+        backend=args.backend, spp=args.spp, overwrite=args.force,
+        linear_exr=args.linear_exr, clean_pass=args.clean_pass))
     total = stats.build_s + stats.images_s + stats.truth_s + stats.write_s
     print(f"wrote {args.out} ({stats.variant}: {total:.2f} s, images {stats.images_s:.2f} s, "
           f"ground truth {stats.truth_s:.2f} s)")

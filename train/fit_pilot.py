@@ -43,6 +43,7 @@ from scipy import ndimage, optimize
 from render.imaging.exposure import pair_exposure
 from render.imaging.sensor import apply_sensor
 from render.io import read_exr
+from render.options import RenderOptions
 from render.pipeline import render_sample
 from render.rig import StereoRig
 from scenes.errors import SpecError
@@ -121,7 +122,7 @@ def render_pilots(config: Path, camera: CameraFile, count: int, spp: int | None,
             spec, _ = sample_scene(cfg, PILOT_SEED, i)
             spec = spec.with_spp(spp)
             folder = Path(tmp) / f"{i:06d}"
-            render_sample(spec, folder, linear_exr=True)
+            render_sample(spec, folder, RenderOptions(linear_exr=True))
             views = []
             for v in (0, 1):
                 exr = read_exr(folder / f"im{v}.exr")

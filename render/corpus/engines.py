@@ -2,8 +2,9 @@
 
 A job is one sample: a :class:`FamilyJob` (sample ``index`` of a validated
 :class:`~scenes.families.config.FamilyConfig` at a dataset seed) or a :class:`SceneJob` (a
-scene dict), each with an optional spp override and the manifest keys it adds. Workers
-build the scene (``job.build()``), render it into
+scene dict), each with the manifest keys it adds; how every job of the run is rendered
+(backend, spp override, clean pass) is one :class:`~render.options.RenderOptions` that
+travels with the workers. Workers build the scene (``job.build()``), render it into
 ``samples/NNNNNN`` (atomic folder) and return its manifest entry; only the driver
 appends manifest lines, so the manifest never holds a line for an unfinished sample.
 A failing job is retried once, then recorded as ``failed`` with its error (in the
@@ -35,13 +36,14 @@ import time
 import traceback
 from collections.abc import Callable, Iterable
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from multiprocessing import connection, get_context
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from render.corpus.dataset import Dataset, sample_id
-from render.names import DEFAULT_BACKEND, ENGINES
+from render.names import ENGINES
+from render.options import DEFAULT_OPTIONS, RenderOptions
 from render.paths import drop_stale_temporaries
 from scenes.errors import SpecError
 
@@ -77,54 +79,45 @@ class WorkerDied(Exception):
 @dataclass(frozen=True)
 class FamilyJob:
     """Sample ``index`` of the family config ``config`` (validated once by the driver) for
-    dataset ``seed``; ``spp`` overrides the config's; ``extra``: manifest keys."""
+    dataset ``seed``; ``extra``: manifest keys."""
 
     index: int
     config: FamilyConfig
     seed: int
-    spp: int | None = None
     extra: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def clean_pass(self) -> bool:
-        """Whether the sample keeps its clean pass (``sensor: {clean_pass: true}``)."""
-        return self.config.sensor.clean_pass
 
     def build(self) -> tuple[SceneSpec, dict[str, Any]]:
         """The scene and the manifest keys of its draw (``family``, ``params``)."""
         from scenes.families import sample_scene
 
         spec, params = sample_scene(self.config, self.seed, self.index)
-        return spec.with_spp(self.spp), {"family": self.config.family, "params": params}
+        return spec, {"family": self.config.family, "params": params}
 
 
 @dataclass(frozen=True)
 class SceneJob:
     """One scene dict (validated by the worker, errors naming ``sample <index>``);
-    ``spp`` overrides its own; ``extra``: manifest keys (a stress case's suite, name and
-    parameters)."""
+    ``extra``: manifest keys (a stress case's suite, name and parameters)."""
 
     index: int
     scene: dict[str, Any]
-    spp: int | None = None
     extra: dict[str, Any] = field(default_factory=dict)
-
-    clean_pass = False
 
     def build(self) -> tuple[SceneSpec, dict[str, Any]]:
         """The scene (no manifest keys of its own)."""
         from scenes.spec import SceneSpec
 
-        return SceneSpec.from_dict(self.scene, source=f"sample {self.index}").with_spp(self.spp), {}
+        return SceneSpec.from_dict(self.scene, source=f"sample {self.index}"), {}
 
 
 #: One sample to render.
 Job = FamilyJob | SceneJob
 
 
-def render_job(root: str, job: Job, backend: str = DEFAULT_BACKEND) -> dict[str, Any]:
-    """Render one job into its sample folder (worker side); returns the manifest entry.
-    A family job keeps the clean pass where its config says ``sensor: {clean_pass: true}``.
+def render_job(root: str, job: Job, options: RenderOptions) -> dict[str, Any]:
+    """Render one job into its sample folder (worker side) with ``options``; returns the
+    manifest entry. The folder is replaced if it exists (a sample a killed run finished
+    without its manifest line).
 
     Exceptions propagate to the driver, which retries or records the failure.
     """
@@ -136,8 +129,7 @@ def render_job(root: str, job: Job, backend: str = DEFAULT_BACKEND) -> dict[str,
         if os.environ.get(KILL_ENV) == str(job.index):
             os.kill(os.getpid(), signal.SIGKILL)
         t0 = time.perf_counter()
-        stats = render_sample(spec, ds.sample_dir(job.index), overwrite=True, backend=backend,
-                              clean_pass=job.clean_pass)
+        stats = render_sample(spec, ds.sample_dir(job.index), replace(options, overwrite=True))
         return ds.entry_for(job.index, {"seed": spec.render.seed, **extra, **job.extra,
                                         "render_s": round(time.perf_counter() - t0, 3)},
                             stats.files)
@@ -241,27 +233,27 @@ def _spawnable_sys_path():
 
 
 def run_local(root: Path, jobs: list[Job], driver: _Driver, workers: int,
-              backend: str) -> None:
+              options: RenderOptions) -> None:
     """In-process (workers = 1) or a pool of spawned worker processes (``run_pool``)."""
     if workers > 1:
-        return run_pool(root, jobs, driver, workers, backend)
+        return run_pool(root, jobs, driver, workers, options)
     queue = list(jobs)
     while queue:
         job = queue.pop(0)
         try:
-            entry, exc = render_job(str(root), job, backend), None
+            entry, exc = render_job(str(root), job, options), None
         except Exception as e:
             entry, exc = None, e
         if driver.finished(job, entry, exc):
             queue.insert(0, job)
 
 
-def _serve(conn, root: str, backend: str) -> None:
+def _serve(conn, root: str, options: RenderOptions) -> None:
     """A pool worker: render each job received until ``None`` (or the driver is gone)."""
     try:
         while (job := conn.recv()) is not None:
             try:
-                out = (render_job(root, job, backend), None)
+                out = (render_job(root, job, options), None)
             except Exception as e:
                 out = (None, JobError(_error_line(e)))
             conn.send(out)
@@ -274,10 +266,10 @@ class _Worker:
     its renderer imported between them. The driver knows which job each one holds, so
     a process that dies takes only its own job with it."""
 
-    def __init__(self, ctx, root: str, backend: str):
+    def __init__(self, ctx, root: str, options: RenderOptions):
         self.conn, child = ctx.Pipe()
         with _spawnable_sys_path():
-            self.proc = ctx.Process(target=_serve, args=(child, root, backend))
+            self.proc = ctx.Process(target=_serve, args=(child, root, options))
             self.proc.start()
         child.close()
         self.job: Job | None = None
@@ -337,13 +329,13 @@ class _Worker:
 
 
 def run_pool(root: Path, jobs: list[Job], driver: _Driver, workers: int,
-             backend: str) -> None:
+             options: RenderOptions) -> None:
     """Spawned worker processes, each fed one job at a time. A worker that dies is
     replaced (its job counts as a failed attempt with the cause), and so is a worn one
     (``_Worker.worn``: a bounded sample count or memory growth)."""
     ctx = get_context("spawn")
     queue = list(jobs)
-    idle = [_Worker(ctx, str(root), backend) for _ in range(min(workers, len(queue)))]
+    idle = [_Worker(ctx, str(root), options) for _ in range(min(workers, len(queue)))]
     busy: dict[Any, _Worker] = {}  # connection or process sentinel -> worker
     firsts: list[float] = []  # resident MB of each worker after its first rendered sample
     try:
@@ -361,11 +353,11 @@ def run_pool(root: Path, jobs: list[Job], driver: _Driver, workers: int,
                     replace = w.worn(out[1] is None, firsts)
                 if replace:
                     w.stop()
-                    w = _Worker(ctx, str(root), backend) if len(queue) > len(idle) else None
+                    w = _Worker(ctx, str(root), options) if len(queue) > len(idle) else None
                 if driver.finished(job, *out):
                     queue.insert(0, job)
                     if w is None:
-                        w = _Worker(ctx, str(root), backend)
+                        w = _Worker(ctx, str(root), options)
                 if w is not None:
                     idle.append(w)
     finally:
@@ -374,7 +366,7 @@ def run_pool(root: Path, jobs: list[Job], driver: _Driver, workers: int,
 
 
 def run_ray(root: Path, jobs: list[Job], driver: _Driver, address: str | None,
-            workers: int, backend: str) -> None:
+            workers: int, options: RenderOptions) -> None:
     """One Ray task per sample on an existing cluster (``address``) or a local one."""
     import ray
 
@@ -391,7 +383,7 @@ def run_ray(root: Path, jobs: list[Job], driver: _Driver, address: str | None,
         # Ray itself retries a task whose worker process died (system failures only);
         # the driver retries exceptions. Workers are replaced after max_calls tasks.
         task = ray.remote(max_retries=ATTEMPTS - 1, max_calls=SAMPLES_PER_WORKER)(render_job)
-        running = {task.remote(str(root), j, backend): j for j in jobs}
+        running = {task.remote(str(root), j, options): j for j in jobs}
         while running:
             done, _ = ray.wait(list(running), num_returns=1)
             for ref in done:
@@ -406,17 +398,18 @@ def run_ray(root: Path, jobs: list[Job], driver: _Driver, address: str | None,
                     entry, exc, final = None, WorkerDied(
                         f"worker died: {type(e).__name__}: {first}"[:500]), True
                 if driver.finished(job, entry, exc, final):
-                    running[task.remote(str(root), job, backend)] = job
+                    running[task.remote(str(root), job, options)] = job
     finally:
         if started:
             ray.shutdown()
 
 
-def run_corpus(root: Path, jobs: list[Job], meta: dict, workers: int = 1,
+def run_corpus(root: Path, jobs: list[Job], meta: dict,
+               options: RenderOptions = DEFAULT_OPTIONS, workers: int = 1,
                engine: str = "local", ray_address: str | None = None,
-               backend: str = DEFAULT_BACKEND,
                progress: Callable[[int, int], None] | None = None) -> dict[str, int]:
-    """Render every pending job of a dataset; returns done / skipped / failed counts."""
+    """Render every pending job of a dataset with ``options``; returns done / skipped /
+    failed counts."""
     if engine not in ENGINES:
         raise SpecError(f"--engine: unknown engine '{engine}' ({' or '.join(ENGINES)})")
     ds = Dataset(Path(root))
@@ -425,8 +418,8 @@ def run_corpus(root: Path, jobs: list[Job], meta: dict, workers: int = 1,
     todo, skipped = pending(ds, jobs)
     driver = _Driver(ds, len(jobs), skipped, progress)
     if engine == "ray":
-        run_ray(ds.root, todo, driver, ray_address, workers, backend)
+        run_ray(ds.root, todo, driver, ray_address, workers, options)
     else:
-        run_local(ds.root, todo, driver, workers, backend)
+        run_local(ds.root, todo, driver, workers, options)
     ds.set_counts({"samples": len(jobs), **driver.counts})
     return driver.counts

@@ -40,7 +40,6 @@ import numpy as np
 from render.cycles.scene import CLIP_END, BlenderScene, build_scene
 from render.cycles.session import blender, fresh_session, owns, quiet
 from render.io import read_exr
-from render.rig import StereoRig
 from render.sample_assets import SampleAssets
 from scenes.spec import SceneSpec
 
@@ -54,8 +53,8 @@ class CyclesRenderer:
 
     def __init__(self, spec: SceneSpec, assets: SampleAssets | None = None):
         self.spec = spec
-        self.assets = SampleAssets() if assets is None else assets
-        self.rig = StereoRig.from_spec(spec.rig)
+        self.assets = SampleAssets(spec) if assets is None else assets
+        self.rig = self.assets.rig
         self._token = object()
         self._built: BlenderScene | None = None
         self._scene()  # build now, so that spec errors surface here

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from render.mitsuba.raycast import MitsubaCaster
 from render.mitsuba.scene import build_scene, surface_keys
-from render.rig import StereoRig
 from render.sample_assets import SampleAssets
 from render.truth.ground_truth import GroundTruth
 from scenes.spec import SceneSpec
@@ -31,11 +30,11 @@ def mitsuba_ground_truth(spec: SceneSpec, assets: SampleAssets,
     """The :class:`GroundTruth` of ``spec`` from Mitsuba ray casters.
 
     Args:
-        assets: the sample's meshes (shared with its image scenes).
+        assets: the sample's rig and meshes (shared with its image scenes).
         solid_scene: a loaded Mitsuba scene that holds exactly the truth's geometry
             (see :func:`solid_geometry_is_everything`), or None to build one.
     """
-    rig = StereoRig.from_spec(spec.rig)
+    rig = assets.rig
     keys = surface_keys(spec)
     if solid_scene is None:
         solid_scene = build_scene(spec, rig, assets, lambda o: not o.is_particle,

@@ -13,7 +13,6 @@ from render.imaging.denoise import denoise
 from render.mitsuba.env import mitsuba
 from render.mitsuba.geometry import solid_geometry_is_everything
 from render.mitsuba.scene import SceneBsdfs, build_scene
-from render.rig import StereoRig
 from render.sample_assets import SampleAssets
 from scenes.spec import SceneSpec
 
@@ -22,17 +21,18 @@ class MitsubaRenderer:
     """Builds the Mitsuba image scene(s) of one SceneSpec once; renders its views.
 
     Objects tagged ``view0`` / ``view1`` exist only in that camera's render (then each
-    view has its own scene; otherwise one scene holds both cameras). Textures and meshes
-    come from ``assets`` (a fresh cache when None), bitmaps and BSDFs are shared between
-    scenes (:class:`render.mitsuba.scene.SceneBsdfs`; ``reference``: its mapping before
-    BSDFs were shared, for the tests that compare with it).
+    view has its own scene; otherwise one scene holds both cameras). The rig, textures
+    and meshes come from ``assets`` (a fresh cache of ``spec`` when None), bitmaps and
+    BSDFs are shared between scenes (:class:`render.mitsuba.scene.SceneBsdfs`;
+    ``reference``: its mapping before BSDFs were shared, for the tests that compare
+    with it).
     """
 
     def __init__(self, spec: SceneSpec, assets: SampleAssets | None = None,
                  reference: bool = False):
         self.spec = spec
-        self.rig = StereoRig.from_spec(spec.rig)
-        assets = SampleAssets() if assets is None else assets
+        assets = SampleAssets(spec) if assets is None else assets
+        self.rig = assets.rig
         bsdfs = SceneBsdfs(assets, reference=reference)
         if any(not (o.in_view(0) and o.in_view(1)) for o in spec.objects):
             self._render = {v: (build_scene(spec, self.rig, assets,

@@ -207,8 +207,7 @@ class RiskyGeometry:
     def from_spec(cls, spec: SceneSpec, assets: SampleAssets) -> RiskyGeometry:
         import trimesh
 
-        rig = StereoRig.from_spec(spec.rig)
-        eyes = np.stack([rig.camera_to_world(v)[:3, 3] for v in (0, 1)])
+        eyes = np.stack([assets.rig.camera_to_world(v)[:3, 3] for v in (0, 1)])
         parts, prims = [], []
         closed = np.zeros(1 + len(spec.objects) + sum(isinstance(li, AreaLight)
                                                       for li in spec.lights), np.int8)

@@ -12,7 +12,6 @@ from dataclasses import replace
 
 import numpy as np
 
-from render.rig import StereoRig
 from render.sample_assets import SampleAssets
 from render.truth.caster import RayCaster
 from render.truth.edges import RiskyGeometry
@@ -36,13 +35,14 @@ class GroundTruth:
             disparity.
         particles: per view (0, 1), a caster against the particles that view sees, or
             None where it sees none (they only set PARTICLE bits).
-        assets: the sample's meshes (for the thin and small pieces of the EDGE test).
+        assets: the sample's rig (``rig``) and meshes (for the thin and small pieces of
+            the EDGE test).
     """
 
     def __init__(self, spec: SceneSpec, solid: RayCaster,
                  particles: dict[int, RayCaster | None], assets: SampleAssets):
         self.spec = spec
-        self.rig = StereoRig.from_spec(spec.rig)
+        self.rig = assets.rig
         self.caster = solid
         self.particles = particles
         self.table = SurfaceTable.from_spec(spec)
