@@ -43,7 +43,8 @@ def compare(spec: SceneSpec) -> dict:
 def scenes(groups: set[str], samples: int, stress_size: tuple[int, int],
            family_size: tuple[int, int] | None):
     """(group, name, spec) of every scene compared: the ``groups`` among adversarial,
-    family (at ``family_size``, :meth:`FamilyConfig.at_size`, or their own) and stress."""
+    family (at ``family_size``, :meth:`~scenes.families.config.FamilyConfigBase.at_size`,
+    or their own) and stress."""
     for name, build in EDGE_CASES.items() if "adversarial" in groups else ():
         yield "adversarial", name, SceneSpec.from_dict(build())
     for family in ("flying", "street", "indoor") if "family" in groups else ():

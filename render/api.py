@@ -59,7 +59,7 @@ def generate(config: Path, out: Path, n: int, seed: int = 0, spp: int | None = N
 
     Sample ``i`` is a pure function of (config, seed, i); re-running the same command
     resumes. ``size`` = (width, height) renders the config's cameras at that resolution
-    (:meth:`~scenes.families.config.FamilyConfig.at_size`: focal length, doffs and the
+    (:meth:`~scenes.families.config.FamilyConfigBase.at_size`: focal length, doffs and the
     disparity range scale with the width). ``focus``, a
     metrics file of ``evaluate``, reweights the config toward the classes with the
     highest error (:func:`scenes.families.focus.focus_config`); ``dataset.json`` then

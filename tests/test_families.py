@@ -170,15 +170,17 @@ def test_sensor_parameters_are_saved_and_applied(tmp_path):
         tmp_path / "noisy" / "disp0.pfm").read_bytes()
 
 
-@pytest.mark.parametrize("edit,needle", [
-    ("flying: {objects: [6, 12], wobble: 1}\n", "flying.wobble: unknown key"),
-    ("weather: {fog: 1.5}\n", "weather.fog: "),
-    ("disparity: [40, 4]\n", "disparity: "),
-    ("indoor: {height: [1.5, 2.0]}\n", "indoor.height low 1.5 must be above indoor.camera_height"),
+@pytest.mark.parametrize("family,edit,needle", [
+    ("flying", "flying: {objects: [6, 12], wobble: 1}\n", "flying.wobble: unknown key"),
+    ("flying", "weather: {fog: 1.5}\n", "weather.fog: "),
+    ("flying", "disparity: [40, 4]\n", "disparity: "),
+    ("indoor", "indoor: {height: [1.5, 2.0]}\n",
+     "indoor.height low 1.5 must be above indoor.camera_height"),
+    ("flying", "indoor: {height: [2.5, 3.0]}\n", "indoor: unknown key"),
 ])
-def test_bad_family_yaml_is_one_line_naming_file_and_key(tmp_path, edit, needle):
+def test_bad_family_yaml_is_one_line_naming_file_and_key(tmp_path, family, edit, needle):
     p = tmp_path / "bad.yaml"
-    p.write_text("family: flying\n" + edit)
+    p.write_text(f"family: {family}\n" + edit)
     res = subprocess.run([sys.executable, "-m", "train.cli", "generate", str(p), "--out",
                           str(tmp_path / "out"), "-n", "1"], capture_output=True, text=True,
                          timeout=300)

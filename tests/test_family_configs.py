@@ -5,6 +5,7 @@ and a ``dataset.json`` written while every config carried every block still resu
 from __future__ import annotations
 
 import json
+import pickle
 
 import pytest
 from conftest import REPO
@@ -137,3 +138,14 @@ def test_a_dataset_written_with_every_familys_block_resumes(tmp_path):
     generate(FLYING, tmp_path / "new", n=0, seed=0, spp=1, size=(32, 24))
     config = json.loads((tmp_path / "new" / "dataset.json").read_text())["config"]
     assert config == cfg.model_dump(mode="json") and "street" not in config
+
+
+@pytest.mark.parametrize("family", [f.name for f in REGISTERED])
+def test_every_shipped_config_survives_pickling(family):
+    """Pool and Ray workers receive each job's config by pickle, so every class a config
+    holds (the weight tables built by ``weights_model`` too) must be found by its module
+    and name."""
+    cfg = load_family_config(REPO / "configs" / "families" / f"{family}.yaml")
+    back = pickle.loads(pickle.dumps(cfg))
+    assert type(back) is type(cfg) and back == cfg
+

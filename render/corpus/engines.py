@@ -348,10 +348,10 @@ def run_pool(root: Path, jobs: list[Job], driver: _Driver, workers: int,
                 del busy[w.conn], busy[w.proc.sentinel]
                 job, out = w.job, w.result()
                 if out is None:
-                    out, replace = (None, w.death()), True
+                    out, renew = (None, w.death()), True
                 else:
-                    replace = w.worn(out[1] is None, firsts)
-                if replace:
+                    renew = w.worn(out[1] is None, firsts)
+                if renew:
                     w.stop()
                     w = _Worker(ctx, str(root), options) if len(queue) > len(idle) else None
                 if driver.finished(job, *out):

@@ -282,9 +282,11 @@ class Weights(Strict):
         return self
 
 
-def weights_model(name: str, doc: str, **defaults: float) -> type[Weights]:
-    """A :class:`Weights` model with one float field per kind, defaulting to ``defaults``."""
-    return create_model(name, __base__=Weights, __doc__=doc,
+def weights_model(name: str, module: str, doc: str, **defaults: float) -> type[Weights]:
+    """A :class:`Weights` model with one float field per kind, defaulting to ``defaults``,
+    that belongs to ``module`` (the caller's ``__name__``, where it is bound to ``name``):
+    pickle finds it there, as pool and Ray workers receive the configs that hold it."""
+    return create_model(name, __base__=Weights, __doc__=doc, __module__=module,
                         **{k: (float, v) for k, v in defaults.items()})
 
 
@@ -514,8 +516,11 @@ class FamilyConfigBase(OmitsNone):
         if self.miscalibration is not None:
             cy = self.miscalibration.cy_offset
             data["miscalibration"]["cy_offset"] = [cy.low * sy, cy.high * sy]
-        try:
-            return type(self).model_validate(data)
+        # the package defines the union from this module, hence not a top-level import
+        from scenes.families import validate_family_config
+
+        try:  # through the union, so that error paths read as a file's
+            return validate_family_config(data)
         except ValidationError as exc:
             raise SpecError(format_validation_error(exc, f"{self.family} at {width}x{height}")
                             ) from None

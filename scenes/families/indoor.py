@@ -60,11 +60,11 @@ from scenes.spec import MaterialSpec, ObjectSpec, RigSpec, SceneSpec, ShapeSpec
 from scenes.strict import Strict
 
 RoomLayouts = weights_model(
-    "RoomLayouts", "Room shapes: a rectangular ``box``, an ``l_shape`` (one back corner "
+    "RoomLayouts", __name__, "Room shapes: a rectangular ``box``, an ``l_shape`` (one back corner "
     "cut off), a ``corridor`` (narrow and deep, sometimes branching at its end), an "
     "``open_plan`` (wide, with partition walls).", box=0.35, l_shape=0.2, corridor=0.2,
     open_plan=0.25)
-FurnitureKinds = weights_model("FurnitureKinds",
+FurnitureKinds = weights_model("FurnitureKinds", __name__,
                                "Furniture kinds (scenes/families/furniture.py).",
                                table=1.0, chair=0.6, shelf=1.0, cabinet=1.0, sofa=0.7, lamp=0.5)
 

@@ -67,9 +67,10 @@ from scenes.weather import daylight
 CAR_HALF_DIAGONAL = 3.0
 
 FacadeMaterials = weights_model(
-    "FacadeMaterials", "Wall materials of street buildings; ``glass``: curtain walls "
+    "FacadeMaterials", __name__, "Wall materials of street buildings; ``glass``: curtain walls "
     "(full-storey glazing).", brick=1.0, concrete=1.0, plaster=1.0, glass=0.3)
-Parking = weights_model("Parking", "Parking arrangement along each kerb (drawn per side).",
+Parking = weights_model("Parking", __name__,
+                        "Parking arrangement along each kerb (drawn per side).",
                         none=0.3, parallel=0.45, angled=0.25)
 
 
