@@ -63,8 +63,8 @@ import numpy as np
 from render.cycles.primitives import primitive_mesh
 from render.rig import StereoRig
 from render.sample_assets import SampleAssets
+from render.world_light import world_light
 from scenes.errors import SpecError
-from scenes.placement import facing_camera
 from scenes.spec import (
     AreaLight,
     ConstantLight,
@@ -81,13 +81,6 @@ from scenes.spec import (
 CV_TO_BLENDER = np.diag([1.0, -1.0, -1.0, 1.0])
 #: Camera clip range, metres (Mitsuba's near_clip / far_clip).
 CLIP_START, CLIP_END = 1e-3, 1e6
-#: Equirectangular size (width, height) of the baked sky.
-SKY_SIZE = (512, 256)
-#: Equirectangular size (width, height) of the baked world when it holds an environment
-#: map (the built-in maps are 1024 x 512).
-ENVMAP_SIZE = (1024, 512)
-#: Half-width (degrees) of the window sampled around the sun (its radius is ~0.27).
-SUN_WINDOW_DEG = 0.5
 #: Sensor width in mm given to Blender (any value works: only lens / width matters).
 SENSOR_WIDTH_MM = 36.0
 
@@ -276,70 +269,11 @@ def _fog_material(bpy, density: float, albedo: np.ndarray):
 
 
 # ---------------------------------------------------------------------------- lights
-def _equirect_directions(width: int, height: int) -> np.ndarray:
-    """(H * W, 3) world directions of the texel centres of Cycles' equirectangular map
-    (u = (pi - atan2(y, x)) / 2 pi, v = elevation / pi + 1/2; image row 0 at v = 0)."""
-    u = (np.arange(width) + 0.5) / width
-    v = (np.arange(height) + 0.5) / height
-    phi, elevation = np.meshgrid(np.pi - 2 * np.pi * u, (v - 0.5) * np.pi)
-    return np.stack([np.cos(elevation) * np.cos(phi), np.cos(elevation) * np.sin(phi),
-                     np.sin(elevation)], -1).reshape(-1, 3)
-
-
-def _emitter_radiance(entry: dict, directions: np.ndarray) -> np.ndarray:
-    """(N, 3) radiance of a Mitsuba environment emitter seen along world ``directions``."""
-    from render.mitsuba.env import is_vectorised, mitsuba
-
-    mi = mitsuba()
-    emitter = mi.load_dict(entry)
-    if not is_vectorised():  # scalar_rgb: one direction at a time
-        out = np.empty((len(directions), 3))
-        for k, d in enumerate(directions):
-            si = mi.SurfaceInteraction3f()
-            si.wi = mi.Vector3f(*(-d).tolist())
-            out[k] = np.asarray(emitter.eval(si))
-        return out
-    import drjit as dr
-
-    si = dr.zeros(mi.SurfaceInteraction3f, len(directions))
-    d32 = -directions.astype(np.float32)
-    si.wi = mi.Vector3f(*(mi.Float(np.ascontiguousarray(d32[:, k])) for k in range(3)))
-    return np.asarray(emitter.eval(si), dtype=np.float64).T
-
-
-def sunsky_parts(spec: SceneSpec, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                       float]:
-    """Mitsuba's sun-sky ``spec.lights[index]`` split for Cycles.
-
-    Returns the sky without the sun as an (H, W, 3) equirectangular radiance image
-    (W/m^2/sr, Cycles' layout), the unit direction towards the sun, the sun's RGB
-    irradiance on a surface facing it (W/m^2), and its angular diameter in radians.
-    """
-    from render.mitsuba.scene import emitter_entry
-
-    light = spec.lights[index]
-    entry = emitter_entry(spec, index)
-    w, h = SKY_SIZE
-    sky = _emitter_radiance({**entry, "sun_scale": 0.0}, _equirect_directions(w, h))
-    sun = np.asarray(light.sun_direction, float)
-    sun /= np.linalg.norm(sun)
-    # the sun disc: Mitsuba's radiance on a fine grid of directions within SUN_WINDOW of it
-    half, n = math.radians(SUN_WINDOW_DEG), 96
-    e1, e2 = facing_camera(sun)[:, :2].T  # an orthonormal basis across the sun direction
-    a, b = (g.reshape(-1, 1) for g in np.meshgrid(*(np.linspace(-half, half, n),) * 2))
-    dirs = sun + a * e1 + b * e2
-    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-    disc = _emitter_radiance({**entry, "sky_scale": 0.0}, dirs)
-    irradiance = disc.sum(0) * (2 * half / (n - 1)) ** 2
-    lit = disc.max(1) > 0
-    aperture = 2.0 * float(np.hypot(a, b)[lit].max()) if lit.any() else 0.0
-    return sky.reshape(h, w, 3), sun, irradiance, aperture
-
-
 def _world(bpy, scene, spec: SceneSpec, base_dir=None):
-    """World background: constant radiance plus baked skies and environment maps (Mitsuba's
-    own ``envmap`` evaluated at the texel centres, so both backends map it alike; relative
-    paths from ``base_dir``); sun lights for the suns."""
+    """World background from the sample's :class:`~render.world_light.WorldLight`: a
+    constant colour, or its equirectangular image (constant radiance, skies without
+    their suns, environment maps; relative paths from ``base_dir``); a sun light per
+    sun."""
     world = bpy.data.worlds.new("world")
     scene.world = world
     nodes, links = world.node_tree.nodes, world.node_tree.links
@@ -347,32 +281,19 @@ def _world(bpy, scene, spec: SceneSpec, base_dir=None):
     background = nodes.new("ShaderNodeBackground")
     background.inputs["Strength"].default_value = 1.0
     links.new(background.outputs[0], nodes.new("ShaderNodeOutputWorld").inputs["Surface"])
-    constant = sum((_rgb(lt.radiance) for lt in spec.lights if isinstance(lt, ConstantLight)),
-                   np.zeros(3))
-    skies = [j for j, lt in enumerate(spec.lights) if isinstance(lt, SunSkyLight)]
-    envs = [j for j, lt in enumerate(spec.lights) if isinstance(lt, EnvmapLight)]
-    if not skies and not envs:
-        background.inputs["Color"].default_value = (*constant, 1.0)
+    light = world_light(spec, base_dir)
+    if light.image is None:
+        background.inputs["Color"].default_value = (*light.constant, 1.0)
         return
-    w, h = ENVMAP_SIZE if envs else SKY_SIZE
-    image = np.zeros((h, w, 3)) + constant
-    if envs:
-        from render.mitsuba.scene import emitter_entry
-
-        for j in envs:
-            image += _emitter_radiance(emitter_entry(spec, j, base_dir),
-                                       _equirect_directions(w, h)).reshape(h, w, 3)
-    for j in skies:
-        sky, sun, irradiance, aperture = sunsky_parts(spec, j)
-        image += sky
-        if irradiance.max() > 0:
-            data = bpy.data.lights.new(f"sun{j}", "SUN")
-            data.energy, data.color = _power(irradiance, 1.0)  # sun strength = W/m^2
-            data.angle = aperture
-            _light_object(bpy, scene, data, None, sun)
+    for sun in light.suns:
+        data = bpy.data.lights.new(f"sun{sun.index}", "SUN")
+        data.energy, data.color = _power(sun.irradiance, 1.0)  # sun strength = W/m^2
+        data.angle = sun.aperture
+        _light_object(bpy, scene, data, None, sun.direction)
+    h, w = light.image.shape[:2]
     img = bpy.data.images.new("sky", width=w, height=h, alpha=False, float_buffer=True)
     img.colorspace_settings.name = "Linear Rec.709"
-    rgba = np.concatenate([image, np.ones((h, w, 1))], -1).astype(np.float32)
+    rgba = np.concatenate([light.image, np.ones((h, w, 1))], -1).astype(np.float32)
     img.pixels.foreach_set(rgba.ravel())
     img.pack()
     env = nodes.new("ShaderNodeTexEnvironment")
