@@ -54,7 +54,6 @@ class CyclesRenderer:
     def __init__(self, spec: SceneSpec, assets: SampleAssets | None = None):
         self.spec = spec
         self.assets = SampleAssets(spec) if assets is None else assets
-        self.rig = self.assets.rig
         self._token = object()
         self._built: BlenderScene | None = None
         self._scene()  # build now, so that spec errors surface here
@@ -62,7 +61,7 @@ class CyclesRenderer:
     def _scene(self) -> BlenderScene:
         if self._built is None or not owns(self._token):
             bpy = fresh_session(self._token)
-            self._built = build_scene(bpy, self.spec, self.rig, self.assets)
+            self._built = build_scene(bpy, self.spec, self.assets)
             self._configure(self._built.scene)
         return self._built
 
@@ -86,7 +85,7 @@ class CyclesRenderer:
         c.transmission_bounces = c.volume_bounces = bounces
         c.transparent_max_bounces = self.spec.render.max_depth + 2  # panes, the fog ball
         r = scene.render
-        r.resolution_x, r.resolution_y = self.rig.width, self.rig.height
+        r.resolution_x, r.resolution_y = self.assets.rig.width, self.assets.rig.height
         r.resolution_percentage = 100
         r.pixel_aspect_x = r.pixel_aspect_y = 1.0
         r.film_transparent = False

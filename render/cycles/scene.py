@@ -366,9 +366,10 @@ def _camera(bpy, scene, rig: StereoRig, view: int):
     return obj
 
 
-def build_scene(bpy, spec: SceneSpec, rig: StereoRig, assets: SampleAssets) -> BlenderScene:
-    """Fill the (freshly reset) Blender session's scene with ``spec`` (its textures and
-    meshes from ``assets``)."""
+def build_scene(bpy, spec: SceneSpec, assets: SampleAssets) -> BlenderScene:
+    """Fill the (freshly reset) Blender session's scene with ``spec`` (its rig, textures
+    and meshes from ``assets``)."""
+    rig = assets.rig
     if not math.isclose(rig.fx, rig.fy, rel_tol=1e-9):
         raise SpecError(f"rig.fy: the Cycles backend renders square pixels only "
                         f"(fx={rig.fx}, fy={rig.fy})")

@@ -34,15 +34,14 @@ def mitsuba_ground_truth(spec: SceneSpec, assets: SampleAssets,
         solid_scene: a loaded Mitsuba scene that holds exactly the truth's geometry
             (see :func:`solid_geometry_is_everything`), or None to build one.
     """
-    rig = assets.rig
     keys = surface_keys(spec)
     if solid_scene is None:
-        solid_scene = build_scene(spec, rig, assets, lambda o: not o.is_particle,
+        solid_scene = build_scene(spec, assets, lambda o: not o.is_particle,
                                   geometry_only=True)
     particles: dict[int, MitsubaCaster | None] = {0: None, 1: None}
     for v in (0, 1):
         if any(o.is_particle and o.in_view(v) for o in spec.objects):
-            scene = build_scene(spec, rig, assets,
+            scene = build_scene(spec, assets,
                                 lambda o, v=v: o.is_particle and o.in_view(v),
                                 lights=False, geometry_only=True)
             particles[v] = MitsubaCaster(scene, keys)

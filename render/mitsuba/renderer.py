@@ -32,16 +32,13 @@ class MitsubaRenderer:
                  reference: bool = False):
         self.spec = spec
         assets = SampleAssets(spec) if assets is None else assets
-        self.rig = assets.rig
         bsdfs = SceneBsdfs(assets, reference=reference)
         if any(not (o.in_view(0) and o.in_view(1)) for o in spec.objects):
-            self._render = {v: (build_scene(spec, self.rig, assets,
-                                            lambda o, v=v: o.in_view(v), sensors=(v,),
-                                            bsdfs=bsdfs), 0)
+            self._render = {v: (build_scene(spec, assets, lambda o, v=v: o.in_view(v),
+                                            sensors=(v,), bsdfs=bsdfs), 0)
                             for v in (0, 1)}
         else:
-            both = build_scene(spec, self.rig, assets, lambda o: True, sensors=(0, 1),
-                               bsdfs=bsdfs)
+            both = build_scene(spec, assets, lambda o: True, sensors=(0, 1), bsdfs=bsdfs)
             self._render = {0: (both, 0), 1: (both, 1)}
         #: The image scene when it is exactly the ground truth's geometry, else None.
         self.solid_scene = (self._render[0][0] if solid_geometry_is_everything(spec)

@@ -409,14 +409,14 @@ def fog_medium(spec: SceneSpec):
                                 "albedo": _spectrum(spec.fog.albedo)})
 
 
-def build_scene(spec: SceneSpec, rig: StereoRig, assets: SampleAssets,
+def build_scene(spec: SceneSpec, assets: SampleAssets,
                 include: Callable[[ObjectSpec], bool], sensors: tuple[int, ...] = (),
                 lights: bool = True, geometry_only: bool = False,
                 bsdfs: SceneBsdfs | None = None):
     """Load a Mitsuba scene with the objects for which ``include(obj)`` is true.
 
     Args:
-        assets: the sample's textures and meshes (made once for all of its scenes).
+        assets: the sample's rig, textures and meshes (made once for all of its scenes).
         sensors: views whose cameras are added (in this order: ``mi.render(sensor=k)``
             renders ``sensors[k]``), with the path integrator (volpath with fog) and,
             with fog, the fog ball; empty for a ground-truth-only scene.
@@ -434,11 +434,11 @@ def build_scene(spec: SceneSpec, rig: StereoRig, assets: SampleAssets,
         scene["integrator"] = {"type": "path" if medium is None else "volpath",
                                "max_depth": spec.render.max_depth}
         for view in sensors:
-            scene[f"cam{view}"] = sensor_dict(rig, view, spec.render.spp)
+            scene[f"cam{view}"] = sensor_dict(assets.rig, view, spec.render.spp)
             if medium is not None:
                 scene[f"cam{view}"]["medium"] = medium
         if medium is not None:
-            scene["fog"] = {"type": "sphere", "center": rig.to_world[:3, 3].tolist(),
+            scene["fog"] = {"type": "sphere", "center": assets.rig.to_world[:3, 3].tolist(),
                             "radius": spec.fog.radius, "bsdf": {"type": "null"},
                             "interior": medium}
     bsdfs = SceneBsdfs(assets) if bsdfs is None else bsdfs
