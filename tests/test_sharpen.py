@@ -10,7 +10,7 @@ import pytest
 from pydantic import ValidationError
 from scipy import ndimage
 
-from render.imaging.sensor import apply_sensor
+from render.imaging.sensor import apply_sensor, unsharp
 from scenes.families import sample_scene, validate_family_config
 from scenes.spec import SHARPEN_SIGMA_PX, SensorSpec
 from train.stats import gradient_statistics
@@ -53,6 +53,24 @@ def test_sharpening_overshoots_edges_and_keeps_the_mean():
         np.random.default_rng(1).normal(size=(H, W, 1)), 2.0))
     gradients = [gradient_statistics(develop(textured, sharpen=s))[0] for s in (-0.5, 0, 1, 2)]
     assert all(a < b for a, b in itertools.pairwise(gradients)), gradients
+
+
+def test_sharpening_halos_stay_inside_the_headroom():
+    """Next to white, a halo brightens without reaching it: sharpening saturates no pixel
+    (level 254, ``mocha-synth stats``' threshold) where a hard clip would saturate a
+    band along the edge, and small halos in mid-tones are as the unsharp mask gives
+    them."""
+    x = step_scene()
+    x[:, W // 2:] = 0.85  # sRGB ~0.93: a halo of 1.5 x the step would pass white
+    plain, sharp = develop(x), develop(x, sharpen=1.5)
+    hard = np.clip(unsharp(plain / 255.0, 1.5), 0.0, 1.0)
+    assert (np.round(hard * 255) >= 254).mean() > 0.01  # what a hard clip saturates
+    assert plain.max() < 254 and sharp.max() < 254
+    assert sharp[H // 2, W // 2 + 1, 1] > plain[H // 2, -5, 1] + 5  # still a halo
+    mid = step_scene() * 0.6
+    small = develop(mid, sharpen=0.3) / 255.0
+    plain_mid = develop(mid) / 255.0
+    assert np.abs(small - unsharp(plain_mid, 0.3)).max() < 1.5 / 255
 
 
 def test_sharpening_comes_after_the_noise_and_softness_before_it():

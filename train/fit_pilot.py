@@ -20,7 +20,7 @@ vignetting, twin gain) and only the searched settings replaced:
    noise, so 1 and 2 alternate, :data:`ROUNDS` times);
 3. for a clipping camera (the real pairs clip, so the key is the highest and the
    highlight cap sets the exposure) the ``metering_clip`` for the median ``saturated``
-   share (sharpening's overshoot clips more), in the same rounds;
+   share, in the same rounds;
 4. then the rectification error ``e`` (px; the camera's ``cy_offset`` is drawn in
    ``[-e, e]``) for the median ``lr_residual``: the right view's radiance moved down by
    the median draw ``e / 2`` (bilinear), over the pilot's own ground truth (valid,

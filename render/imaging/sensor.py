@@ -12,8 +12,10 @@ encoding.
 ``sharpen`` is one signed sharpness: the image plus ``sharpen`` times its difference to
 its Gaussian blur of ``SHARPEN_SIGMA_PX`` (per channel, :func:`unsharp`). Above 0 it is
 the image processor's unsharp mask on the encoded image, after the noise, which it
-sharpens too (clipped to [0, 1]); below 0 a blend towards the blur (-1: the blur itself)
-of the linear radiance before the noise, as a softer lens gives.
+sharpens too, its halos squeezed into the headroom to white and black
+(:func:`within_headroom`: sharpening itself clips nothing); below 0 a blend towards the
+blur (-1: the blur itself) of the linear radiance before the noise, as a softer lens
+gives.
 
 The clean pass (:func:`clean_sensor`) is the same chain without its noise, vignetting and
 compression: exposure, white balance, lens softness, gain, sRGB encoding and sharpening.
@@ -52,12 +54,31 @@ def vignetting_factor(k: np.ndarray, width: int, height: int, strength: float) -
     return (1.0 - strength) + strength * off_axis_cos4(k, width, height)
 
 
+#: The share of the distance to white (or black) a sharpening halo may take at most
+#: (:func:`within_headroom`): halos stop a quarter of the way short of white (beside
+#: a pixel at level 240, at 251 at most).
+HALO_HEADROOM = 0.75
+
+
 def unsharp(image: np.ndarray, amount: float) -> np.ndarray:
     """(H, W, 3) ``image + amount * (image - blur)``, the blur Gaussian of
     ``SHARPEN_SIGMA_PX`` per channel (border: nearest)."""
     blurred = ndimage.gaussian_filter(image, (SHARPEN_SIGMA_PX, SHARPEN_SIGMA_PX, 0),
                                       mode="nearest")
     return image + amount * (image - blurred)
+
+
+def within_headroom(encoded: np.ndarray, sharpened: np.ndarray) -> np.ndarray:
+    """``sharpened``'s departure ``d`` from ``encoded`` (both (H, W, 3), encoded in
+    [0, 1]) squeezed into the headroom an image processor's overshoot control leaves it:
+    ``encoded + h * tanh(d / h)``, ``h`` :data:`HALO_HEADROOM` of the distance to white
+    above and to black below. Small halos pass unchanged (tanh is the identity to first
+    order); no halo reaches white or black, so sharpening saturates no pixel (a hard
+    clip would saturate a band along every edge next to a bright region)."""
+    d = sharpened - encoded
+    h = HALO_HEADROOM * np.where(d > 0, 1.0 - encoded, encoded)
+    room = h > 0
+    return encoded + np.where(room, h * np.tanh(d / np.where(room, h, 1.0)), 0.0)
 
 
 def apply_sensor(linear: np.ndarray, sensor: SensorSpec, k: np.ndarray,
@@ -82,7 +103,7 @@ def apply_sensor(linear: np.ndarray, sensor: SensorSpec, k: np.ndarray,
         x = x + rng.normal(0.0, sensor.read_noise, x.shape)
     encoded = linear_to_srgb(x)
     if sensor.sharpen is not None and sensor.sharpen > 0:
-        encoded = np.clip(unsharp(encoded, sensor.sharpen), 0.0, 1.0)
+        encoded = within_headroom(encoded, unsharp(encoded, sensor.sharpen))
     img = np.round(encoded * 255.0).astype(np.uint8)
     if sensor.jpeg_quality is not None:
         buf = io.BytesIO()
