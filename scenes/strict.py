@@ -321,22 +321,25 @@ def read_structured(path: Path) -> Any:
 
 def _field_path(error: Any) -> str:
     """``objects[0].material.x`` of one pydantic error (tags and union members left out)."""
-    loc = ""
     parts = list(error["loc"][1:] if error["loc"][:1] and error["loc"][0] in _LEADING_TAGS
                  else error["loc"])
-    if error["type"] == "strict_number":
-        parts.append(error["ctx"]["field"])
-    elif error["type"] in ("union_tag_invalid", "union_tag_not_found"):
-        parts.append(error["ctx"]["discriminator"].strip("'"))  # the tag's own key
-    for part in parts:
-        if isinstance(part, int):
-            loc += f"[{part}]"
-        elif part in _TAGS:
-            continue  # discriminator tag, not a field
-        elif part in ("int", "float", "str", "bool", "list", "tuple") or "[" in part or "-" in part:
+    kept = []
+    for i, part in enumerate(parts):
+        if isinstance(part, str) and part in _TAGS and (
+                i < len(parts) - 1 or isinstance(error.get("input"), dict)):
+            continue  # a discriminator tag, not a field (a last part with a value is a field
+            # of the same name, e.g. sensor.noise: a tagged member's own errors have a dict)
+        if isinstance(part, str) and (part in ("int", "float", "str", "bool", "list", "tuple")
+                                      or "[" in part or "-" in part):
             continue  # union member, e.g. 'constrained-float' or 'list[constrained-float]'
-        else:
-            loc += f".{part}" if loc else str(part)
+        kept.append(part)
+    if error["type"] == "strict_number":
+        kept.append(error["ctx"]["field"])
+    elif error["type"] in ("union_tag_invalid", "union_tag_not_found"):
+        kept.append(error["ctx"]["discriminator"].strip("'"))  # the tag's own key
+    loc = ""
+    for part in kept:
+        loc += f"[{part}]" if isinstance(part, int) else f".{part}" if loc else str(part)
     return loc
 
 

@@ -177,6 +177,9 @@ def test_sensor_parameters_are_saved_and_applied(tmp_path):
     ("indoor", "indoor: {height: [1.5, 2.0]}\n",
      "indoor.height low 1.5 must be above indoor.camera_height"),
     ("flying", "indoor: {height: [2.5, 3.0]}\n", "indoor: unknown key"),
+    # a field named like a texture tag keeps its name in the path
+    ("flying", "sensor: {noise: -1}\n", "sensor.noise: Input should be greater than"),
+    ("flying", "sensor: {noise: true}\n", "sensor.noise: must be a number, not bool"),
 ])
 def test_bad_family_yaml_is_one_line_naming_file_and_key(tmp_path, family, edit, needle):
     p = tmp_path / "bad.yaml"
