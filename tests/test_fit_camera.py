@@ -19,7 +19,7 @@ from scipy import ndimage
 from render.imaging.sensor import apply_sensor
 from render.io import write_pfm, write_png_rgb, write_png_u8
 from scenes.errors import SpecError
-from scenes.families import load_family_config
+from scenes.families import load_family_config, sample_scene, validate_family_config
 from scenes.families.camera import load_camera
 from scenes.spec import SensorSpec
 from train.fit_camera import fit_camera, noise_at, write_camera
@@ -103,13 +103,40 @@ def test_fit_reads_geometry_and_leaves_what_the_pairs_do_not_show(fitted):
         fitted.fit.real["noise_sigma"], rel=0.05)
 
 
+def test_a_twin_gain_range_draws_departures_inside_it(tmp_path):
+    """``camera_mismatch_gain_min``: every twin's gain departs by 8-10 %, both signs
+    drawn, and each sample's other draws are the ones without it; a least departure above
+    the most is one error line."""
+    plain = {"family": "flying", "rig": {"width": 64, "height": 48},
+             "sensor": {"left_right_asymmetry": 0.0, "camera_mismatch_gain": 0.1}}
+    ranged = {**plain, "sensor": {**plain["sensor"], "camera_mismatch_gain_min": 0.08}}
+    gains = []
+    for i in range(24):
+        a = sample_scene(validate_family_config(plain), 3, i)[0].model_dump(mode="json")
+        b = sample_scene(validate_family_config(ranged), 3, i)[0].model_dump(mode="json")
+        gains.append(b["sensor"]["right"].pop("gain") - 1)
+        a["sensor"]["right"].pop("gain")
+        assert a == b
+    assert all(0.08 - 1e-12 <= abs(g) <= 0.1 + 1e-12 for g in gains)
+    assert min(gains) < 0 < max(gains)
+    (tmp_path / "bad.yaml").write_text(
+        "family: flying\nsensor: {camera_mismatch_gain: 0.1, camera_mismatch_gain_min: 0.2}\n")
+    with pytest.raises(SpecError, match=r"sensor: camera_mismatch_gain_min 0\.2 is above "
+                                        r"camera_mismatch_gain 0\.1"):
+        load_family_config(tmp_path / "bad.yaml")
+
+
 def test_fit_measures_gain_mismatch(tmp_path):
-    """A right camera 10 % brighter: the twin's gain range is twice the median departure,
-    and at its median draw the proxies' L/R residual is the real one."""
+    """A right camera 10 % brighter: the twin's gain departure is drawn in the range the
+    pairs show (10 % in each), and at its median draw the proxies' L/R residual is the
+    real one."""
     write_pairs(tmp_path, SensorSpec(full_well=FULL_WELL), right_gain=1.1)
     cam = fit_camera(tmp_path, "middlebury", limit=2)
     assert cam.fit.lr_gain == pytest.approx(1.1, abs=0.01)
-    assert cam.sensor.camera_mismatch_gain == pytest.approx(0.2, abs=0.02)
+    assert cam.sensor.camera_mismatch_gain == pytest.approx(0.1, abs=0.01)
+    assert cam.sensor.camera_mismatch_gain_min == pytest.approx(0.1, abs=0.01)
+    assert (cam.fit.mismatch_gain.low, cam.fit.mismatch_gain.high) == (  # no pilots to lower it
+        cam.sensor.camera_mismatch_gain_min, cam.sensor.camera_mismatch_gain)
     assert cam.fit.simulated["lr_residual"] == pytest.approx(cam.fit.real["lr_residual"],
                                                              rel=0.1)
 

@@ -21,7 +21,15 @@ from test_fit_camera import (
 from render.imaging.sensor import apply_sensor
 from scenes.families.camera import load_camera
 from scenes.spec import SensorPair, SensorSpec
-from train.fit_pilot import FIT_SHARPEN, Pilot, Setting, fit_on_pilots, pilot_columns
+from train.fit_pilot import (
+    CLIP_BOUNDS,
+    FIT_SHARPEN,
+    Pilot,
+    Saturation,
+    Setting,
+    fit_on_pilots,
+    pilot_columns,
+)
 from train.stats import gradient_statistics, noise_sigma
 
 SHARPEN, SOFTER, NOISE_FACTOR = 1.2, -0.6, 0.7
@@ -44,7 +52,7 @@ def test_the_search_recovers_a_known_sharpening_and_noise_level():
             .astype(float) for i, p in enumerate(pilots)]
     target = {"gradient_median": float(np.median([gradient_statistics(x)[0] for x in real])),
               "noise_sigma": float(np.median([noise_sigma(x) for x in real]))}
-    fit = fit_on_pilots(pilots, target, clipping=False)
+    fit = fit_on_pilots(pilots, target, None)
     assert fit.setting.sharpen == pytest.approx(SHARPEN, rel=0.1)
     assert fit.setting.noise_factor == pytest.approx(NOISE_FACTOR, rel=0.1)
     assert fit.setting.metering_clip is None and fit.setting.rectification == 0.0
@@ -56,7 +64,7 @@ def test_the_search_recovers_a_known_sharpening_and_noise_level():
             for i, p in enumerate(pilots)]
     target = {"gradient_median": float(np.median([gradient_statistics(x)[0] for x in soft])),
               "noise_sigma": float(np.median([noise_sigma(x) for x in soft]))}
-    fit = fit_on_pilots(pilots, target, clipping=False)
+    fit = fit_on_pilots(pilots, target, None)
     assert fit.setting.sharpen == pytest.approx(SOFTER, abs=0.1)
     assert fit.setting.noise_factor == pytest.approx(NOISE_FACTOR, rel=0.1)
 
@@ -78,11 +86,40 @@ def test_the_search_recovers_a_clipping_camera_and_a_rectification_error():
     known = Setting(metering_clip=0.08, rectification=1.2)
     real = pilot_columns(pilots, known)
     assert real["lr_residual"] > pilot_columns(pilots, Setting(metering_clip=0.08))["lr_residual"]
-    fit = fit_on_pilots(pilots, real, clipping=True)
+    fit = fit_on_pilots(pilots, real, Saturation(real["saturated"], CLIP_BOUNDS))
     assert fit.setting.metering_clip == pytest.approx(0.08, rel=0.15)
     assert fit.setting.rectification == pytest.approx(1.2, abs=0.15)
     assert fit.setting.sharpen == pytest.approx(0.0, abs=0.1)
     assert fit.setting.noise_factor == pytest.approx(1.0, rel=0.1)
+    assert fit.setting.mismatch == 1.0
+
+
+def test_a_residual_above_the_real_lowers_the_twin_gain_mismatch():
+    """Twin pilots (right camera 30 % brighter, the content shifted by a known disparity)
+    whose residual exceeds the target without any rectification error: the search lowers
+    the gain mismatch to the known factor and leaves the rectification at 0; a camera that
+    does not clip gets its metering clip searched inside its highlight allowance."""
+    sensor = SensorSpec(metering="auto", metering_key=0.18, metering_clip=0.02,
+                        full_well=FULL_WELL)
+    k = np.eye(3)
+    pilots = []
+    for i, d in enumerate(DISPARITIES):
+        rng = np.random.default_rng(i)
+        wide = clean_content(rng, WIDTH + d)
+        wide[rng.random(wide.shape[:2]) < 0.03] *= 20.0  # highlights, 3 % of the pixels
+        region = np.zeros((wide.shape[0], WIDTH), bool)
+        region[:, d:] = True
+        pair = SensorPair(left=sensor, right=sensor.model_copy(update={"gain": 1.3}))
+        pilots.append(Pilot((wide[:, :WIDTH], wide[:, d:d + WIDTH]), pair, (k, k),
+                            np.full(region.shape, float(d)), region))
+    known = Setting(metering_clip=0.004, mismatch=0.4)
+    real = pilot_columns(pilots, known)
+    assert 0 < real["saturated"] < pilot_columns(pilots, Setting())["saturated"]
+    assert real["lr_residual"] < pilot_columns(pilots, Setting(metering_clip=0.004))["lr_residual"]
+    fit = fit_on_pilots(pilots, real, Saturation(real["saturated"], (0.0, 0.02)))
+    assert fit.setting.mismatch == pytest.approx(0.4, abs=0.05)
+    assert fit.setting.rectification == 0.0
+    assert fit.setting.metering_clip == pytest.approx(0.004, rel=0.15)
 
 
 FAMILY = """\
@@ -108,6 +145,7 @@ def test_fit_with_a_family_writes_a_camera_that_generate_uses(tmp_path):
     s = camera.sensor.sharpen
     assert s is not None and s.low == s.high and -1 <= s.low <= FIT_SHARPEN
     assert camera.fit.family == str(tmp_path / "flying.yaml")
+    assert 0 <= camera.sensor.camera_mismatch_gain <= camera.fit.mismatch_gain.high  # measured
     assert set(camera.fit.pilot) == {"noise_sigma", "saturated", "gradient_median",
                                      "lr_residual"}
     res = cli("generate", str(tmp_path / "flying.yaml"), "--out", str(tmp_path / "ds"), "-n", "1",

@@ -117,6 +117,9 @@ def test_families_draw_sharpening_only_where_configured():
                                          "sensor": {"sharpen": [0.6, 0.9]}})
     drawn = sample_scene(other, 5, 0)[0].model_dump(mode="json")
     assert drawn["objects"] == base["objects"] and drawn["lights"] == base["lights"]
+    for view in ("left", "right"):  # the cameras too, their twin gain and colour included
+        assert 0.6 <= drawn["sensor"][view].pop("sharpen") <= 0.9
+        assert drawn["sensor"][view] == base["sensor"][view]
     ideal = validate_family_config({"family": "flying", "rig": {"width": 64, "height": 48},
                                          "sensor": {"sharpen": [0.6, 0.9], "model": "off"}})
     assert sample_scene(ideal, 5, 0)[0].sensor.view(0).sharpen is None

@@ -17,7 +17,8 @@ Estimated directly from the real pairs (any loader's format, with or without gro
   ``sensor.metering_clip`` is the median saturated share. A camera that does not clip
   gets the largest share of its pairs as ``metering_clip`` (its highlight allowance: the
   cap at the median, often 0, would let the one brightest pixel of a render, a specular
-  highlight or the sun, set the exposure of the whole image);
+  highlight or the sun, set the exposure of the whole image; with ``--family`` the pilots
+  search it below that);
 * noise shape: in flat patches (the quietest fifth of the blurred gradient energy, not
   clipped) the robust variance of the high-pass residual ``I - G_1px * I`` per brightness
   bin, in linear units, fitted by non-negative least squares to ``x / full_well +
@@ -29,10 +30,11 @@ Estimated directly from the real pairs (any loader's format, with or without gro
 * colour: the pairs' linear channel means relative to G; ``white_balance_jitter`` their
   largest relative spread between pairs;
 * left/right: over matched pixels (ground truth, non-occluded) the right / left ratio of
-  linear levels per pair: the median over pairs (``fit.lr_gain``); twice the median
-  departure of a pair's from 1 (``camera_mismatch_gain``: the twin's gain is drawn in
-  ``1 +- g``, whose median departure is ``g / 2``) and likewise of a pair's channels from
-  the pair's (``camera_mismatch_colour``);
+  linear levels per pair: the median over pairs (``fit.lr_gain``); the 10th to 90th
+  percentile over the pairs of a pair's departure from 1 (``camera_mismatch_gain_min``
+  to ``camera_mismatch_gain``: the twin's gain departure is drawn in that range, with a
+  random sign; ``fit.mismatch_gain``) and twice the median departure of a pair's
+  channels from the pair's (``camera_mismatch_colour``: drawn in ``+-c``);
 * JPEG: the ratio of the mean absolute step across 8-pixel block edges to the one inside
   blocks (``fit.blockiness``); above :data:`JPEG_BLOCKINESS` every sample gets JPEG.
 
@@ -49,17 +51,20 @@ denoised render is, so that the camera's noise makes the column by itself:
 2. the rectification error ``e`` (px): the camera's ``miscalibration`` block moves the
    right principal point by ``cy_offset`` drawn in ``[-e, e]`` in every sample, scored on
    ``lr_residual`` with the right view the same proxy shifted down by the median draw
-   ``e / 2`` (bilinear) at the median gain ``1 + g / 2``, over the pixels the real
+   ``e / 2`` (bilinear) at the median gain departure, over the pixels the real
    residual was measured on. Real residuals hold the rectification and ground-truth error
    of the real rig (MiddEval3 states a vertical one, ``dyavg``); ours are exact, so a
    vertical misalignment stands for all of it, up to :data:`RECTIFICATION_ERRORS_PX`'s
    2 px (beyond that a rig does not count as rectified; what is left is recorded in
    ``fit.simulated``).
 
-With a family config (``--family``), the noise factor, the sharpness, a clipping
-camera's ``metering_clip`` and the rectification error are searched on pilot renders of
-that family through the camera instead (:mod:`train.fit_pilot`); the proxies' columns
-at the result are still recorded in ``fit.simulated``, the pilots' in ``fit.pilot``.
+With a family config (``--family``), the noise factor, the sharpness, the
+``metering_clip`` and the rectification error (or, where the family's scenes make a
+larger residual than the real pairs even without one, a lower twin gain mismatch) are
+searched on pilot renders of that family through the camera instead
+(:mod:`train.fit_pilot`); the proxies' columns at the result are still recorded in
+``fit.simulated``, the pilots' in ``fit.pilot``, the measured mismatch in
+``fit.mismatch_gain``.
 """
 
 from __future__ import annotations
@@ -317,17 +322,17 @@ def search_noise(proxies: list[np.ndarray], shape: tuple[float, float], target: 
 
 
 def proxy_residual(proxies: list[np.ndarray], where: list[np.ndarray],
-                   noise: tuple[float, float], gain: float, colour: float, jpeg: bool,
+                   noise: tuple[float, float], departure: float, colour: float, jpeg: bool,
                    sharpen: float | None, e: float) -> float:
     """Median simulated lr_residual of the proxies at rectification error ``e`` (px): the
-    right view the proxy moved down by ``e / 2`` at gain ``1 + gain / 2``, each over
+    right view the proxy moved down by ``e / 2`` at gain ``1 + departure``, each over
     ``where`` (``(H, W)`` bool: its real pair's pixels of the real residual)."""
     sims = []
     for i, (p, region) in enumerate(zip(proxies, where, strict=True)):
         left = apply_sensor(p, _sensor(*noise, jpeg, sharpen=sharpen), np.eye(3),
                             np.random.default_rng([i, 0]))
         moved = ndimage.shift(p, (e / 2, 0, 0), order=1, mode="nearest")
-        right = apply_sensor(moved, _sensor(*noise, jpeg, 1.0 + gain / 2, colour, sharpen),
+        right = apply_sensor(moved, _sensor(*noise, jpeg, 1.0 + departure, colour, sharpen),
                              np.eye(3), np.random.default_rng([i, 1]))
         sims.append(photometric_residual(left.astype(np.float64), right.astype(np.float64),
                                          np.zeros(p.shape[:2]), region))
@@ -335,13 +340,14 @@ def proxy_residual(proxies: list[np.ndarray], where: list[np.ndarray],
 
 
 def search_rectification(proxies: list[np.ndarray], where: list[np.ndarray],
-                         noise: tuple[float, float], gain: float, colour: float, target: float,
+                         noise: tuple[float, float], departure: float, colour: float,
+                         target: float,
                          jpeg: bool) -> tuple[float, float]:
     """(rectification error e in px, median simulated lr_residual) closest to ``target``
     (:func:`proxy_residual` over :data:`RECTIFICATION_ERRORS_PX`)."""
     best = (np.inf, 0.0, 0.0)
     for e in RECTIFICATION_ERRORS_PX:
-        sim = proxy_residual(proxies, where, noise, gain, colour, jpeg, None, float(e))
+        sim = proxy_residual(proxies, where, noise, departure, colour, jpeg, None, float(e))
         score = abs(np.log(max(sim, 1e-6) / target))
         if score < best[0]:
             best = (score, float(e), sim)
@@ -354,8 +360,8 @@ def fit_camera(folder: Path, fmt: str, limit: int | None = None, log=None,
     """The :class:`CameraFile` of the real pairs in ``folder`` (layout ``fmt``; the first
     ``limit`` pairs): module docstring. ``family``: a family config whose ``pilots``
     (default :data:`PILOTS`) pilot renders (at ``spp``, else the config's) set the
-    sharpness, the noise level, a clipping camera's metering clip and the rectification
-    error (:mod:`train.fit_pilot`)."""
+    sharpness, the noise level, the metering clip and the rectification error or the
+    twin gain mismatch (:mod:`train.fit_pilot`)."""
     if family is not None:
         from train.fit_pilot import check_family
 
@@ -399,7 +405,10 @@ def fit_camera(folder: Path, fmt: str, limit: int | None = None, log=None,
     matched = [m for s in samples if (m := matches(s)) is not None]
     ratios = [np.median(m["l1"] / m["l0"], axis=0) for m in matched]
     lr_gain = float(np.median([np.median(r) for r in ratios])) if ratios else 1.0
-    gain = float(np.clip(2 * median_of([abs(np.median(r) - 1) for r in ratios]), 0.0, 0.5))
+    departures = [abs(float(np.median(r)) - 1) for r in ratios]
+    measured_gain = ([float(v) for v in np.clip(np.percentile(departures, [10, 90]), 0.0, 0.5)]
+                     if departures else [0.0, 0.0])
+    gain = measured_gain
     colour = float(np.clip(2 * median_of([np.abs(r / np.median(r) - 1).max() for r in ratios]),
                            0.0, 0.5))
     block = float(np.median([blockiness(img) for img in lefts]))
@@ -414,7 +423,7 @@ def fit_camera(folder: Path, fmt: str, limit: int | None = None, log=None,
     say(f"direct: key {min(keys):.3f}-{max(keys):.3f}, clip {clip:.4f} (metering clip "
         f"{metering_clip:.4f}), vignetting {vignetting:.3f}, noise shape full well "
         f"{shape[0]:.0f} e- read {shape[1]:.5f}, L/R gain {lr_gain:.3f} (mismatch "
-        f"{gain:.3f}), colour {colour:.3f}, blockiness {block:.3f}")
+        f"{gain[0]:.3f}-{gain[1]:.3f}), colour {colour:.3f}, blockiness {block:.3f}")
 
     proxies = [clean_proxy(img, real["noise_sigma"] or 1.0) for img in lefts]
     target_noise = max(real["noise_sigma"] or 0.0, 0.05)
@@ -429,7 +438,8 @@ def fit_camera(folder: Path, fmt: str, limit: int | None = None, log=None,
                  "white_balance_jitter": jitter, "noise": 1.0,
                  "full_well": [noise[0], noise[0]], "read_noise": [noise[1], noise[1]],
                  "heavy_noise": 0.0, "vignetting": [vignetting, vignetting],
-                 "left_right_asymmetry": 0.0, "camera_mismatch_gain": gain,
+                 "left_right_asymmetry": 0.0, "camera_mismatch_gain": gain[1],
+                 "camera_mismatch_gain_min": gain[0],
                  "camera_mismatch_colour": colour, "jpeg": 1.0 if jpeg else 0.0}
         return block if sharpen is None else {**block, "sharpen": [sharpen, sharpen]}
 
@@ -438,28 +448,37 @@ def fit_camera(folder: Path, fmt: str, limit: int | None = None, log=None,
     where = [residual_region(s) for s in samples]
     sharpen, pilot = None, None
     if family is None:
-        e, sim_lr = (search_rectification(proxies, where, noise, gain, colour,
+        e, sim_lr = (search_rectification(proxies, where, noise, float(np.mean(gain)), colour,
                                           real["lr_residual"], jpeg)
                      if real["lr_residual"] else (0.0, 0.0))
     else:
         from train.fit_pilot import (  # imports the renderer
+            CLIP_BOUNDS,
             FIT_SHARPEN,
+            Saturation,
             fit_on_pilots,
             render_pilots,
         )
 
         draft = CameraFile.model_validate({"rig": rig, "disparity": [d_low, d_high],
                                            "sensor": sensor_block(noise, metering_clip, None)})
+        saturation = (Saturation(clip, CLIP_BOUNDS) if clipping
+                      else Saturation((min(shares) + max(shares)) / 2, (0.0, metering_clip))
+                      if metering_clip > 0 else None)
         fitted = fit_on_pilots(render_pilots(family, draft, pilots or PILOTS, spp, say),
-                               {**real, "noise_sigma": target_noise}, clipping)
+                               {**real, "noise_sigma": target_noise}, saturation)
         at, pilot = fitted.setting, fitted.columns
         sharpen, e = at.sharpen, at.rectification
+        gain = [g * at.mismatch for g in gain]
         noise = (noise[0] / at.noise_factor**2, noise[1] * at.noise_factor)
         metering_clip = metering_clip if at.metering_clip is None else at.metering_clip
-        sim_lr = (proxy_residual(proxies, where, noise, gain, colour, jpeg, sharpen, e)
+        sim_lr = (proxy_residual(proxies, where, noise, float(np.mean(gain)), colour, jpeg,
+                                 sharpen, e)
                   if real["lr_residual"] else 0.0)
         say(f"pilots: sharpen {sharpen:.2f}, noise factor {at.noise_factor:.3f}, metering clip "
-            f"{metering_clip:.4f}, rectification error {e:.2f} px: "
+            f"{metering_clip:.4f}, rectification error {e:.2f} px, twin gain mismatch "
+            f"{gain[0]:.3f}-{gain[1]:.3f} (measured {measured_gain[0]:.3f}-"
+            f"{measured_gain[1]:.3f}): "
             + ", ".join(f"{k} {v:.4g} (real {real[k] or 0:.4g})" for k, v in pilot.items()))
         for end, lacks in ((FIT_SHARPEN, "smoother"), (-1.0, "sharper")):
             if abs(sharpen - end) < 0.02 and abs(np.log(pilot["gradient_median"]
@@ -467,7 +486,8 @@ def fit_camera(folder: Path, fmt: str, limit: int | None = None, log=None,
                 say(f"note: sharpen at its bound {end:g} and the pilots' median gradient "
                     f"{pilot['gradient_median']:.2f} against the real "
                     f"{real['gradient_median']:.2f}: the family's scenes are {lacks} than the "
-                    f"real pairs at this size")
+                    f"real pairs at this size (its textures.scale_width sets how many pixels "
+                    f"a photograph's texel covers: docs/realism.md, \"Fitting your camera\")")
     say(f"searched: rectification error {e:.2f} px (L/R residual {sim_lr:.2f} vs real "
         f"{real['lr_residual'] or 0:.2f})")
     developed = [apply_sensor(p, _sensor(*noise, jpeg, sharpen=sharpen), np.eye(3),
@@ -483,7 +503,8 @@ def fit_camera(folder: Path, fmt: str, limit: int | None = None, log=None,
                 "real": {k: float(v) for k, v in real.items() if v is not None},
                 "simulated": simulated, "lr_gain": lr_gain,
                 "colour_balance": [float(v) for v in balance.mean(axis=0)],
-                "blockiness": block, "family": None if family is None else str(family),
+                "blockiness": block, "mismatch_gain": measured_gain,
+                "family": None if family is None else str(family),
                 "pilot": pilot}})
 
 

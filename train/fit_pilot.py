@@ -18,13 +18,22 @@ vignetting, twin gain) and only the searched settings replaced:
 2. the noise factor ``k`` (``full_well / k**2``, ``read_noise * k``, as the proxy search
    of :mod:`train.fit_camera`) for the median ``noise_sigma`` (sharpening sharpens the
    noise, so 1 and 2 alternate, :data:`ROUNDS` times);
-3. for a clipping camera (the real pairs clip, so the key is the highest and the
-   highlight cap sets the exposure) the ``metering_clip`` for the median ``saturated``
-   share, in the same rounds;
-4. then the rectification error ``e`` (px; the camera's ``cy_offset`` is drawn in
-   ``[-e, e]``) for the median ``lr_residual``: the right view's radiance moved down by
-   the median draw ``e / 2`` (bilinear), over the pilot's own ground truth (valid,
-   non-occluded pixels whose match is inside the right image).
+3. the ``metering_clip`` for the median ``saturated`` share (:class:`Saturation`), in
+   the same rounds: for a clipping camera (the real pairs clip, so the key is the highest
+   and the highlight cap sets the exposure) the real median; for one that does not clip,
+   within its highlight allowance (the largest real share, the search's upper bound), the
+   middle of the real range: the pilots' noise and highlights add saturated pixels of
+   their own, and the real median, often 0, no metering reaches without letting the one
+   brightest pixel set the exposure;
+4. then the L/R residual's median ``lr_residual``, over the pilot's own ground truth
+   (valid, non-occluded pixels whose match is inside the right image): the rectification
+   error ``e`` (px; the camera's ``cy_offset`` is drawn in ``[-e, e]``; the right view's
+   radiance moved down by the median draw ``e / 2``, bilinear). Where the pilots' residual
+   without any rectification error already exceeds the real one, the fit lowers the
+   twins' gain mismatch instead (a factor ``m`` in ``[0, 1]`` on each right camera's
+   departure ``gain - 1``, so on ``camera_mismatch_gain``): the mismatch measured on the
+   real pairs is a ratio of linear levels, and a family whose scenes are brighter than
+   the real pairs turns the same ratio into larger level differences.
 
 Each is a bounded scalar search (Brent) of ``|log(simulated / real)|``; each column grows
 monotonically with its parameter. A pilot's noise comes from the same generator for every
@@ -61,7 +70,7 @@ FIT_SHARPEN = 1.5
 PILOT_SEED = 1
 #: Alternations of the sharpness, noise (and clip) searches.
 ROUNDS = 2
-#: Bounds of the noise factor ``k`` (as :data:`train.fit_camera.NOISE_FACTORS`), of the
+#: Bounds of the noise factor ``k`` (as :data:`train.fit_camera.NOISE_FACTORS`), of a
 #: clipping camera's ``metering_clip`` and of the rectification error (px, as
 #: :data:`train.fit_camera.RECTIFICATION_ERRORS_PX`).
 NOISE_FACTOR_BOUNDS = (1 / 8, 8.0)
@@ -86,12 +95,22 @@ class Pilot:
 @dataclass(frozen=True)
 class Setting:
     """The searched settings: sharpness, noise factor, metering clip (None: the cameras'
-    own) and rectification error (px)."""
+    own), rectification error (px) and the factor on the twins' gain mismatch."""
 
     sharpen: float = 0.0
     noise_factor: float = 1.0
     metering_clip: float | None = None
     rectification: float = 0.0
+    mismatch: float = 1.0
+
+
+@dataclass(frozen=True)
+class Saturation:
+    """The metering clip's search: the ``target`` median saturated share in the metering
+    clip's ``bounds`` (shares)."""
+
+    target: float
+    bounds: tuple[float, float]
 
 
 @dataclass(frozen=True)
@@ -145,6 +164,8 @@ def _cameras(p: Pilot, at: Setting) -> SensorPair:
                   "read_noise": s.read_noise * at.noise_factor, "sharpen": at.sharpen}
         if at.metering_clip is not None:
             update["metering_clip"] = at.metering_clip
+        if view == 1:
+            update["gain"] = 1.0 + (s.gain - 1.0) * at.mismatch
         return s.model_copy(update=update)
 
     return SensorPair(left=one(0), right=one(1))
@@ -204,11 +225,14 @@ def _gradient(image: np.ndarray) -> float:
     return gradient_statistics(image)[0]
 
 
-def fit_on_pilots(pilots: list[Pilot], real: dict[str, float], clipping: bool) -> PilotFit:
+def fit_on_pilots(pilots: list[Pilot], real: dict[str, float],
+                  saturation: Saturation | None) -> PilotFit:
     """The :class:`Setting` (module docstring) that brings the pilots' median columns to
-    ``real`` (``gradient_median``, ``noise_sigma``, with ``clipping`` ``saturated`` (share),
-    where given ``lr_residual``)."""
-    at = Setting(metering_clip=pilots[0].sensors.view(0).metering_clip if clipping else None)
+    ``real`` (``gradient_median``, ``noise_sigma``, where given ``lr_residual``) and, unless
+    ``saturation`` is None (the cameras' metering clip kept), the saturated share to its
+    target."""
+    at = Setting(metering_clip=None if saturation is None
+                 else pilots[0].sensors.view(0).metering_clip)
     for _ in range(ROUNDS):
         at = replace(at, sharpen=_match(
             lambda x, at=at: _left_median(pilots, replace(at, sharpen=x), _gradient),
@@ -217,14 +241,20 @@ def fit_on_pilots(pilots: list[Pilot], real: dict[str, float], clipping: bool) -
             lambda x, at=at: _left_median(pilots, replace(at, noise_factor=float(np.exp(x))),
                                           noise_sigma),
             real["noise_sigma"], tuple(np.log(NOISE_FACTOR_BOUNDS))))))
-        if clipping:
+        if saturation is not None:
             at = replace(at, metering_clip=_match(
                 lambda x, at=at: _left_median(pilots, replace(at, metering_clip=x),
                                               saturated_share),
-                real["saturated"], CLIP_BOUNDS))
-    if real.get("lr_residual") and any(p.region is not None for p in pilots):
-        lefts = _lefts(pilots, at)  # the rectification error moves the right view only
-        at = replace(at, rectification=_match(
-            lambda x, at=at: lr_residual(pilots, replace(at, rectification=x), lefts),
-            real["lr_residual"], RECTIFICATION_BOUNDS_PX))
+                saturation.target, saturation.bounds))
+    target = real.get("lr_residual")
+    if target and any(p.region is not None for p in pilots):
+        lefts = _lefts(pilots, at)  # both move the right view only
+        if lr_residual(pilots, at, lefts) > target:
+            at = replace(at, mismatch=_match(
+                lambda x, at=at: lr_residual(pilots, replace(at, mismatch=x), lefts),
+                target, (0.0, 1.0)))
+        else:
+            at = replace(at, rectification=_match(
+                lambda x, at=at: lr_residual(pilots, replace(at, rectification=x), lefts),
+                target, RECTIFICATION_BOUNDS_PX))
     return PilotFit(at, pilot_columns(pilots, at))

@@ -40,14 +40,17 @@ class CameraFit(OmitsNone):
     scored ``train.stats`` column; ``simulated``: the same columns of the sensor model
     applied to the clean proxies at the fitted setting. ``lr_gain``: median linear
     right / left level of matched pixels; ``colour_balance``: mean linear R, G, B over
-    the pairs relative to G; ``blockiness``: the 8x8 JPEG block-edge ratio (1 = none).
-    ``family`` / ``pilot`` (a fit with ``--family``): the family config whose pilot
-    renders set the sharpness, the noise level, a clipping camera's metering clip and the
-    rectification error, and those renders' columns (noise sigma, saturation, median
+    the pairs relative to G; ``blockiness``: the 8x8 JPEG block-edge ratio (1 = none);
+    ``mismatch_gain``: the range of the twins' gain departure measured on matched pixels
+    (the sensor's ``camera_mismatch_gain_min`` to ``camera_mismatch_gain`` unless the
+    pilots lowered them; None in files fitted before it was recorded). ``family`` /
+    ``pilot`` (a fit with ``--family``): the family config whose pilot renders set the
+    sharpness, the noise level, the metering clip and the rectification error or the
+    twin gain mismatch, and those renders' columns (noise sigma, saturation, median
     gradient, L/R residual) through the fitted camera (train/fit_pilot.py).
     """
 
-    OMIT_NONE = ("family", "pilot")
+    OMIT_NONE = ("mismatch_gain", "family", "pilot")
 
     source: str
     format: str
@@ -57,6 +60,7 @@ class CameraFit(OmitsNone):
     lr_gain: float = Field(gt=0)
     colour_balance: Annotated[list[float], Field(min_length=3, max_length=3)]
     blockiness: float = Field(ge=0)
+    mismatch_gain: Range | None = None
     family: str | None = None
     pilot: Columns | None = None
 

@@ -5,6 +5,8 @@ Each function takes the config section and an explicit ``numpy.random.Generator`
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from scenes import material_library as lib
@@ -109,25 +111,39 @@ def sensor(cfg: SensorRanges, rng: np.random.Generator, dark: bool = False
             s["read_noise"] = uniform(read, rng)
         if rng.random() < cfg.jpeg:
             s["jpeg_quality"] = int(rng.integers(70, 96))
-        if cfg.sharpen is not None:
-            s["sharpen"] = uniform(cfg.sharpen, rng)
         return s
 
     left = one()
-    if rng.random() < cfg.left_right_asymmetry:
+    asymmetric = rng.random() < cfg.left_right_asymmetry
+    if asymmetric:
         pair = {"left": left, "right": one()}
     else:
         # Two cameras of one model still differ: the right one's gain and colour response
         # by a few per cent (sensor gain and lens transmission tolerances).
         g, c = cfg.camera_mismatch_gain, cfg.camera_mismatch_colour
         pair = {"left": left, "right": {
-            **left, "gain": 1.0 + float(rng.uniform(-g, g)),
+            **left, "gain": 1.0 + twin_departure(g, cfg.camera_mismatch_gain_min, rng),
             "white_balance": [w * (1.0 + float(rng.uniform(-c, c)))
                               for w in left["white_balance"]]}}
+    if cfg.sharpen is not None:
+        # Drawn after every other setting of both views, so that a config with and one
+        # without it draw the same cameras (a twin has the left one's processor).
+        left["sharpen"] = uniform(cfg.sharpen, rng)
+        pair["right"]["sharpen"] = uniform(cfg.sharpen, rng) if asymmetric else left["sharpen"]
     if cfg.model == "off":
         tags.pop("heavy_noise", None)
         return ideal_sensor(left), tags
     return pair, tags
+
+
+def twin_departure(most: float, least: float | None, rng: np.random.Generator) -> float:
+    """The twin's relative gain departure: uniform in ``[-most, most]``, or, with
+    ``least``, of a magnitude uniform in ``[least, most]`` and a random sign (one uniform
+    draw either way, so the draws after it are the same)."""
+    if least is None:
+        return float(rng.uniform(-most, most))
+    u = float(rng.uniform(-1.0, 1.0))
+    return math.copysign(least + (most - least) * abs(u), u)
 
 
 #: The exposure settings of a view that an ideal camera keeps (``sensor.model: off``).

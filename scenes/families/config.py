@@ -194,6 +194,10 @@ class SensorRanges(Strict):
     settings anew; the others' right camera is the left one's twin, its gain off by up to
     ``camera_mismatch_gain`` and each white-balance channel by up to
     ``camera_mismatch_colour`` (relative, uniform), as two units of one camera model are.
+    ``camera_mismatch_gain_min`` (unset by default, and then left out of the resolved
+    config): the least departure of the twin's gain, which is then drawn uniformly in
+    ``[camera_mismatch_gain_min, camera_mismatch_gain]`` with a random sign (a fitted
+    camera's measured range, ``mocha-synth fit-camera``).
 
     ``model: off`` turns the sensor model off, an ideal camera: no shot, read or heavy
     noise, no vignetting, no white-balance jitter, no left/right gain, colour or settings
@@ -241,6 +245,7 @@ class SensorRanges(Strict):
         default_factory=lambda: Range(low=0.0, high=0.3))
     left_right_asymmetry: Prob = 0.3
     camera_mismatch_gain: float = Field(default=0.08, ge=0, le=0.5)
+    camera_mismatch_gain_min: float | None = Field(default=None, ge=0, le=0.5)
     camera_mismatch_colour: float = Field(default=0.03, ge=0, le=0.5)
     jpeg: Prob = 0.0
     sharpen: _bounded(SensorSpec, "sharpen") | None = None
@@ -250,6 +255,14 @@ class SensorRanges(Strict):
     def _yaml_switch(cls, value):
         return {True: "on", False: "off"}.get(value, value) if isinstance(value, bool) else value
 
+    @model_validator(mode="after")
+    def _least_mismatch_below_most(self) -> SensorRanges:
+        low = self.camera_mismatch_gain_min
+        if low is not None and low > self.camera_mismatch_gain:
+            raise ValueError(f"camera_mismatch_gain_min {low} is above camera_mismatch_gain "
+                             f"{self.camera_mismatch_gain}")
+        return self
+
     @model_serializer(mode="wrap")
     def _omit_defaults(self, handler: SerializerFunctionWrapHandler) -> dict:
         data = handler(self)
@@ -257,8 +270,9 @@ class SensorRanges(Strict):
             data.pop("model", None)
         if not self.clean_pass:
             data.pop("clean_pass", None)
-        if self.sharpen is None:
-            data.pop("sharpen", None)
+        for key in ("sharpen", "camera_mismatch_gain_min"):
+            if getattr(self, key) is None:
+                data.pop(key, None)
         return data
 
 
