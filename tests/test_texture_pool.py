@@ -97,9 +97,8 @@ def test_pool_draws_are_seeded_recorded_and_change_only_textures(config):
 
 def test_photo_scales_are_drawn_in_the_pools_scale_range(config):
     cfg = load_family_config(config)
-    narrow = cfg.model_copy(update={"textures": cfg.textures.model_copy(
-        update={"scale": {"low": 0.15, "high": 0.2}})})
-    narrow = type(cfg).model_validate(narrow.model_dump())
+    narrow = type(cfg).model_validate(
+        {**cfg.model_dump(), "textures": {**cfg.textures.model_dump(), "scale": [0.15, 0.2]}})
     scales = [o.material.texture.scale for index in range(3)
               for o in sample_scene(narrow, seed=7, index=index)[0].objects
               if o.material.texture is not None and o.material.texture.type == "image"]
