@@ -109,8 +109,8 @@ RECTIFICATION_ERRORS_PX = np.round(np.arange(0.0, 2.001, 0.1), 1)
 FALLBACK_NOISE = (15000.0, 0.001)
 #: Pilot renders of ``--family`` (train/fit_pilot.py) unless the command says otherwise:
 #: a flying sample's L/R residual spreads over 4-13 levels, and the median of twelve
-#: pilots missed the population's by 1.5 levels where 24 met it (docs/realism.md, tenth
-#: session).
+#: pilots missed the population's by 1.7 levels (KITTI flying) where 24 met it within 0.2
+#: (docs/realism.md, tenth session).
 PILOTS = 24
 #: The gray level (linear) at which :func:`noise_at` states a noise level.
 MID_GREY = 0.18
